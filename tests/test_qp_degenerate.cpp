@@ -9,6 +9,8 @@
 #include <random>
 #include <vector>
 
+#include <Eigen/QR>
+
 #include "oracles/qp_brute_force.hpp"
 #include "topocoords/qp.hpp"
 
@@ -432,4 +434,66 @@ TEST_CASE("qp: the iteration cap is always honoured", "[qp][cap]") {
       CHECK(w.iterations <= cap);
     }
   }
+}
+
+// fuzz_qp finding (tests/fuzz/corpus/qp/near-singular-hessian): H = M M' with eigenvalues
+// 3e-15 .. 258, i.e. singular to working precision, yet with Cholesky pivots >= 1e-6, so the
+// pivot test alone let it through and the solver returned Solved with a complementarity
+// residual of 3e14. The inverse-iteration estimate of lambda_min now refuses it.
+TEST_CASE("qp: a Hessian singular to working precision with harmless pivots is refused", "[qp][bad-input]") {
+  QpProblem<double> p;
+  p.H.resize(5, 5);
+  p.H << 37.469902250765962, 36.312942854000752, 31.375624759707794, 35.559010558695491, 50.540361675860929,
+      36.312942854000752, 35.37562475970779, 31.375624759707794, 35.559010558695491, 50.540361675860929,
+      31.375624759707794, 31.375624759707794, 47.063437139561692, 51.246822938549386, 66.228174055714831,
+      35.559010558695491, 35.559010558695491, 51.246822938549386, 56.545770061157079, 75.522118695865629,
+      50.540361675860929, 50.540361675860929, 66.228174055714831, 75.522118695865629, 108.80517089518452;
+  p.g.resize(5);
+  p.g << -4.3602712672111279, -2.2811664017571989, -5.9802051624237107, 7.4072715028671716, 3.9607843137254894;
+  const double a = 3.9607843137254894, b = -9.3725490196078436;
+  add_row(p, row({a, a, a, a, a}), b, b);
+  add_row(p, row({b, b, b, b, -9.3216911794901094}), 3.6468609547351627, a);
+  add_row(p, row({a, 3.960783484848398, a, a, a}), 3.9607846722846807, kInf);
+  add_row(p, row({a, a, a, 3.9608004256060347, 0}), 1.0109447154707607, kInf);
+  add_row(p, p.g.transpose(), a, a);
+  p.lb = Eigen::VectorXd::Constant(5, -kInf);
+  p.ub = Eigen::VectorXd::Constant(5, kInf);
+  p.lb(0) = a;
+  p.ub(0) = 3.9607846722846807;
+  const auto r = solve_checked(p);
+  CHECK(r.status == QpStatus::NumericalFailure);
+
+  // The same kind of H in a sweep: H = Q diag(lambda) Q' with Q a random rotation, lambda_min
+  // a fifth of the floor n eps max_ii H_ii and the others in [1, 100]. The last Cholesky pivot is
+  // about lambda_min / q^2 (q the eigenvector's last entry), so the pivot test alone passes most
+  // of these; every one must be refused.
+  std::mt19937_64 rng(2718);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> spread(1, 100);
+  int refused = 0, trials = 0;
+  for (int n = 3; n <= 12; ++n) {
+    for (int rep = 0; rep < 10; ++rep) {
+      Eigen::MatrixXd X(n, n);
+      for (Eigen::Index k = 0; k < X.size(); ++k) X(k) = gauss(rng);
+      const Eigen::MatrixXd Q = Eigen::HouseholderQR<Eigen::MatrixXd>(X).householderQ();
+      Eigen::VectorXd lambda(n);
+      for (Eigen::Index i = 1; i < n; ++i) lambda(i) = spread(rng);
+      lambda(0) = 0;
+      QpProblem<double> q = identity_problem(n);
+      q.H = Q * lambda.asDiagonal() * Q.transpose();
+      const double floor = n * std::numeric_limits<double>::epsilon() * q.H.diagonal().maxCoeff();
+      q.H += 0.2 * floor * Eigen::MatrixXd::Identity(n, n);
+      q.H = (0.5 * (q.H + q.H.transpose())).eval();
+      for (Eigen::Index i = 0; i < n; ++i) q.g(i) = gauss(rng);
+      Eigen::RowVectorXd c(n);
+      for (Eigen::Index i = 0; i < n; ++i) c(i) = gauss(rng);
+      add_row(q, c, -1, 1);
+      CAPTURE(n, rep);
+      const auto rq = solve_checked(q);
+      ++trials;
+      if (rq.status == QpStatus::NumericalFailure) ++refused;
+    }
+  }
+  CAPTURE(refused, trials);
+  CHECK(refused == trials);
 }

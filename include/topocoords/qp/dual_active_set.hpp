@@ -445,8 +445,27 @@ class DualActiveSetSolver {
       Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(ref);
       if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
       const Scalar min_pivot = L_.diagonal().minCoeff();
-      // cond(H) >= (max pivot / min pivot)^2; refuse H that is singular to working precision.
-      if (!(min_pivot * min_pivot > Scalar(n) * eps_ * max_diag)) return QpStatus::NumericalFailure;
+      // Refuse H that is singular to working precision: lambda_min(H) <= n eps max_ii H_ii.
+      // The pivots bound lambda_min from above only loosely (min pivot^2 >= lambda_min), so two
+      // steps of inverse iteration v <- H^-1 v / |H^-1 v| (four triangular solves, O(n^2))
+      // estimate it: 1 / |H^-1 v| >= lambda_min for unit v, so the test never refuses an H that
+      // passes it exactly, and it catches the near-singular H whose pivots look harmless (a fuzz
+      // finding: eigenvalues 3e-15 .. 258 with pivots >= 1e-6 gave a wrong Solved).
+      const Scalar floor = Scalar(n) * eps_ * max_diag;
+      if (!(min_pivot * min_pivot > floor)) return QpStatus::NumericalFailure;
+      for (Index i = 0; i < n; ++i)
+        w_(i) = (i % 2 == 0 ? Scalar(1) : Scalar(-1)) * (Scalar(1) + Scalar(i) / Scalar(n));
+      w_ /= w_.norm();
+      Scalar inverse_norm = 0;
+      for (int it = 0; it < 2; ++it) {
+        apply_factor_inverse(w_, false);
+        apply_factor_inverse(w_, true);
+        inverse_norm = w_.norm();
+        if (!(inverse_norm < std::numeric_limits<Scalar>::infinity() && inverse_norm > 0))
+          return QpStatus::NumericalFailure;
+        w_ /= inverse_norm;
+      }
+      if (!(Scalar(1) / inverse_norm > floor)) return QpStatus::NumericalFailure;
       return QpStatus::Solved;
     }
     // H = D + J'J = D^1/2 (I + K'K) D^1/2, K = J D^-1/2, K' = V S
