@@ -2,6 +2,7 @@
 //
 //   gli.hpp          segment_gli, segment_gli_gradient: the Gauss linking integral of eq. (1)
 //   writhe.hpp       writhe_matrix, self_writhe_matrix, writhe, self_writhe, linking_number
+//   distance.hpp     segment_distance, chain_distance, chain_box_distance, gli_far_bound
 //   jacobian.hpp     gradients of writhe matrices: blocked, sparse, dense, chain rule to q
 //   coordinates.hpp  TopologyCoordinates, topology_coordinates (eq. 2, 3, density) and Jacobian
 //   desired.hpp      base_writhe_matrix (I), rotate_density (R), translate_center (Tr),
@@ -17,6 +18,7 @@
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
 #include "topocoords/writhe.hpp"
+#include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
