@@ -8,6 +8,7 @@
 //           K_h dq = r_h                              hard kinematic rows (feet, end effectors)
 //           max(lo - q, -max_step) <= dq <= min(hi - q, max_step)   (each side relaxed to 0)
 //
+// plus, for the tasks of section 3.3, soft rows on sums of writhes and rows |w + dw| <= limit;
 // i.e. eq. (9) with delta eliminated (delta = -(T + J_T dq - T_d) weighted by w_k), written as
 // the QP  1/2 dq' H dq + g' dq  with  H = I + sum_k w_k J_k'J_k,  g = sum_k w_k J_k'e_k,  e_k the
 // current residual, passed in the structured form H = diag(d) + G'G (d = 1, G the stacked rows
@@ -30,6 +31,16 @@
 //   add_pair_tracking(a, b, weight, bounded)   rows sqrt(w) J_T in G, target T_d (set_target);
 //                                              bounded: also the penetration rows of the pair
 //   add_guard_pair(a, b)                        penetration rows only (nothing passes through)
+//   add_writhe_tracking(pairs, coefs, weight)  one soft row on sum_k c_k w(a_k, b_k), w = sum T:
+//                                              eq. (10) (a chain through a loop: target raised
+//                                              towards 1), set_writhe_target per frame
+//   add_bundle_tracking(c, bundle, w, w_spread) eq. (11): the mean writhe of c with the bundle
+//                                              tracks a target, rows w_m - mean -> 0 keep the
+//                                              spread small
+//   add_writhe_bound(a, b, limit)              tangle avoidance: |w + dw| <= max(limit, |w|)
+//   settings.far_distance                      the far-pair rule: guard pairs and writhe bounds
+//                                              of chains farther apart are skipped (exactly:
+//                                              see StepSettings::far_distance)
 //   add_kinematic_rows(m, mode, weight)        K dq = r (Hard) or weight ||K dq - r||^2 (Soft);
 //                                              K (m x nq), r (m) given per frame
 //   set_joint_limits(lo, hi), settings.max_step  bounds on dq
@@ -72,6 +83,7 @@
 
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
+#include "topocoords/distance.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/jacobian.hpp"
 #include "topocoords/qp.hpp"
@@ -117,6 +129,18 @@ struct StepSettings {
   bool drop_inactive_rows = true;
   /// Weight of the hard kinematic rows when an over-constrained frame makes them soft.
   Scalar fallback_kinematic_weight = Scalar(1e4);
+  /// Far-pair rule (section 3.3, tangle avoidance): a guard pair, or a pair used only by writhe
+  /// bounds, is skipped for the frame when the bounding boxes of its chains (chain_box_distance,
+  /// D) are farther apart than far_distance: its writhe matrix is not computed and its rows are
+  /// left out, which is exact while the pair stays far: every |T_ij| <= l_i l_j / (4 pi D^2) and
+  /// |w| <= L_a L_b / (4 pi D^2) (gli_far_bound; report().far_writhe_bound is the largest such
+  /// bound of the frame), far below s and the writhe limit for D of a few segment lengths. After
+  /// the QP, each chain's largest point displacement |J dq| is computed; a skipped pair that the
+  /// step would bring within far_distance (D - disp_a - disp_b <= far_distance) is put back and
+  /// the QP solved again (report().far_resolves; at most twice), so a skipped pair never gets
+  /// closer than far_distance (to first order in dq) before it is evaluated again. Choose
+  /// far_distance of a few segment lengths. +inf (the default) never skips.
+  Scalar far_distance = std::numeric_limits<Scalar>::infinity();
   /// Warm-start the QP from the previous frame's active set.
   bool warm_start = true;
   QpSettings<Scalar> qp;
@@ -137,6 +161,18 @@ struct StepReport {
   Scalar penetration_excess = Scalar(0);
   /// |K_h dq - r_h| of the hard kinematic rows.
   Scalar kinematic_residual = Scalar(0);
+  /// max over writhe tracking tasks of |value - target| before the step, and after (linear).
+  Scalar writhe_tracking_error = Scalar(0);
+  Scalar predicted_writhe_tracking_error = Scalar(0);
+  /// Largest excess of the linear prediction |w + dw| over its bound max(limit, |w|) of the
+  /// writhe bounds (<= 0 up to the QP's tolerance when Solved; 0 when there are none).
+  Scalar writhe_bound_excess = Scalar(0);
+  /// Pairs skipped by the far-pair rule this frame, and the largest gli_far_bound of their
+  /// total writhe (0 if none skipped).
+  Eigen::Index skipped_pairs = 0;
+  Scalar far_writhe_bound = Scalar(0);
+  /// QP solves repeated because the step would have brought a skipped pair within far_distance.
+  int far_resolves = 0;
   /// max |T_now - (T_prev + J_T,prev dq_prev)| over all bounded and tracked pairs: how well the
   /// previous step's linearisation predicted this frame (NaN on the first frame or after a change
   /// of sizes / a failed step).
@@ -163,6 +199,7 @@ class TopologyStep {
   using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
   using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
   using Matrix3X = Eigen::Matrix<Scalar, 3, Eigen::Dynamic>;
+  using RowVector = Eigen::Matrix<Scalar, 1, Eigen::Dynamic>;
   using Clock = std::chrono::steady_clock;
 
   /// A step over nq generalised coordinates.
@@ -257,6 +294,100 @@ class TopologyStep {
     const Pair& p = pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
     set_target(task, desired_writhe_matrix<Scalar>(p.n1, p.n2, target));
   }
+  /// Total-writhe tracking (eq. (10) for one loop, eq. (11) for a bundle's mean): one soft row
+  ///   weight (sum_k c_k w(a_k, b_k) + sum_k c_k dw_k/dq dq - target)^2,
+  /// w(a, b) = sum_ij T_ij of writhe_matrix(P_a, P_b) (symmetric in a, b). Set the target with
+  /// set_writhe_target before the first solve; set_weight(task, 0) switches the row off.
+  int add_writhe_tracking(const std::vector<std::pair<int, int>>& pairs,
+                          const std::vector<Scalar>& coefficients, Scalar weight = Scalar(1)) {
+    bool ok = !pairs.empty() && pairs.size() == coefficients.size() && weight >= Scalar(0);
+    for (const auto& ab : pairs) {
+      ok = ok && valid_chain(ab.first) && valid_chain(ab.second) && ab.first != ab.second;
+    }
+    for (Scalar c : coefficients) ok = ok && std::isfinite(c);
+    TOPOCOORDS_ENSURE(ok, "add_writhe_tracking: pairs of two different chains, one finite "
+                          "coefficient each, weight >= 0");
+    if (!ok) return -1;
+    WritheTask w;
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+      const int pr = writhe_pair(pairs[k].first, pairs[k].second);
+      pairs_[static_cast<std::size_t>(pr)].tracked_sum = true;
+      pairs_[static_cast<std::size_t>(pr)].needs_sum = true;
+      w.terms.emplace_back(pr, coefficients[k]);
+    }
+    w.weight = weight;
+    writhe_tasks_.push_back(std::move(w));
+    tasks_.push_back(Task{TaskKind::Writhe, static_cast<int>(writhe_tasks_.size()) - 1});
+    invalidate();
+    return static_cast<int>(tasks_.size()) - 1;
+  }
+  /// The target of a writhe tracking task (finite; a NaN target makes solve() InvalidInput).
+  void set_writhe_target(int task, Scalar target) {
+    if (!check_kind(task, TaskKind::Writhe)) return;
+    WritheTask& w = writhe_tasks_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
+    w.target = target;
+    w.has_target = std::isfinite(target);
+  }
+  /// Tangle avoidance (section 3.3): the two-sided QP row |w(a, b) + dw| <= max(limit, |w(a, b)|)
+  /// (relaxed like the penetration bound, so dq = 0 stays feasible when |w| already exceeds
+  /// limit: it may shrink, not grow). The pair is subject to the far-pair rule.
+  int add_writhe_bound(int a, int b, Scalar limit = Scalar(0.5)) {
+    const bool ok = valid_chain(a) && valid_chain(b) && a != b && limit >= Scalar(0);
+    TOPOCOORDS_ENSURE(ok, "add_writhe_bound: two different chains and a limit >= 0");
+    if (!ok) return -1;
+    WritheBound wb;
+    wb.pair = writhe_pair(a, b);
+    pairs_[static_cast<std::size_t>(wb.pair)].needs_sum = true;
+    wb.limit = limit;
+    bounds_.push_back(wb);
+    tasks_.push_back(Task{TaskKind::Bound, static_cast<int>(bounds_.size()) - 1});
+    invalidate();
+    return static_cast<int>(tasks_.size()) - 1;
+  }
+  /// Bundle (eq. (11)): chain c tangles with the bundle chains b_1 .. b_M. The returned task is
+  /// the mean writhe (1/M) sum_m w(c, b_m), tracked with `weight` towards set_writhe_target; M
+  /// more rows keep the spread small: spread_weight (w(c, b_m) - mean)^2, each with target 0
+  /// (set already). Returns the mean's task; the spread rows are tasks mean + 1 .. mean + M.
+  int add_bundle_tracking(int c, const std::vector<int>& bundle, Scalar weight = Scalar(1),
+                          Scalar spread_weight = Scalar(1)) {
+    bool ok = valid_chain(c) && !bundle.empty() && weight >= Scalar(0) && spread_weight >= Scalar(0);
+    for (int b : bundle) ok = ok && valid_chain(b) && b != c;
+    TOPOCOORDS_ENSURE(ok, "add_bundle_tracking: a chain, a non-empty bundle of other chains, "
+                          "weights >= 0");
+    if (!ok) return -1;
+    const Scalar M = static_cast<Scalar>(bundle.size());
+    std::vector<std::pair<int, int>> pairs;
+    for (int b : bundle) pairs.emplace_back(c, b);
+    const int mean = add_writhe_tracking(pairs, std::vector<Scalar>(bundle.size(), Scalar(1) / M), weight);
+    for (std::size_t m = 0; m < bundle.size(); ++m) {
+      std::vector<Scalar> coef(bundle.size(), -Scalar(1) / M);
+      coef[m] += Scalar(1);
+      const int t = add_writhe_tracking(pairs, coef, spread_weight);
+      set_writhe_target(t, Scalar(0));
+    }
+    return mean;
+  }
+  /// The value of a task at the last solve(), from that frame's points (before dq): a writhe
+  /// tracking task's sum_k c_k w_k, a writhe bound's w(a, b), a pair task's sum of T. NaN before
+  /// the first solve and for kinematic tasks; 0 for a pair skipped by the far-pair rule.
+  Scalar writhe_value(int task) const {
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    if (!check_task(task)) return nan;
+    const Task& t = tasks_[static_cast<std::size_t>(task)];
+    if (!shaped_ || !solved_once_) return nan;
+    switch (t.kind) {
+      case TaskKind::Writhe:
+        return writhe_tasks_[static_cast<std::size_t>(t.index)].value;
+      case TaskKind::Bound:
+        return pairs_[static_cast<std::size_t>(bounds_[static_cast<std::size_t>(t.index)].pair)].w;
+      case TaskKind::Pair:
+        return pairs_[static_cast<std::size_t>(t.index)].w;
+      case TaskKind::Kinematic:
+        break;
+    }
+    return nan;
+  }
+
   /// Weight of a tracking or soft kinematic task (>= 0).
   void set_weight(int task, Scalar weight) {
     if (!check_task(task)) return;
@@ -264,8 +395,13 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "set_weight: weight must be >= 0");
     if (!ok) return;
     Task& t = tasks_[static_cast<std::size_t>(task)];
+    const bool weighted = t.kind != TaskKind::Bound;
+    TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound has no weight");
+    if (!weighted) return;
     if (t.kind == TaskKind::Pair) {
       pairs_[static_cast<std::size_t>(t.index)].weight = weight;
+    } else if (t.kind == TaskKind::Writhe) {
+      writhe_tasks_[static_cast<std::size_t>(t.index)].weight = weight;
     } else {
       kin_[static_cast<std::size_t>(t.index)].weight = weight;
     }
@@ -335,48 +471,74 @@ class TopologyStep {
       return dq_;
     }
     shape();
-    // 1. Writhe matrices, their gradients, d vec(T)/dq (chain rule, scattered to full q).
+    // 1. Writhe matrices, their gradients, d vec(T)/dq (chain rule, scattered to full q); the
+    //    far-pair rule first.
     Scalar pred_err = Scalar(0);
+    const bool far_rule = settings_.far_distance < std::numeric_limits<Scalar>::infinity();
+    if (far_rule) {
+      for (Chain& c : chains_) c.length = chain_length(c.P);
+    }
     for (Pair& p : pairs_) {
       const Chain& A = chains_[static_cast<std::size_t>(p.a)];
       const Chain& B = chains_[static_cast<std::size_t>(p.b)];
-      writhe_matrix_into(A.P, B.P, p.T, wws_);
-      if (have_prediction_) {
-        pred_err = std::max(pred_err, (p.T - p.predicted).cwiseAbs().maxCoeff());
+      p.skipped = false;
+      if (far_rule && p.kind != PairKind::Tracking && !p.tracked_sum) {
+        p.box_distance = chain_box_distance(A.P, B.P);
+        p.skipped = p.box_distance > settings_.far_distance;
       }
-      writhe_matrix_gradients_into(A.P, B.P, grad_, wws_);
-      p.Jc.setZero();
-      detail::accumulate_chain(grad_, 0, A.J, p.Jc, 0);
-      detail::accumulate_chain(grad_, 1, B.J, p.Jc, A.J.cols());
-      p.JT.setZero();
-      scatter(p.Jc, 0, A.columns, p.JT);
-      scatter(p.Jc, A.J.cols(), B.columns, p.JT);
+      if (p.skipped) {
+        skip_pair(p);
+        continue;
+      }
+      evaluate_pair(p, pred_err);
     }
+    evaluate_writhe_tasks();
     report_.prediction_error =
         have_prediction_ ? pred_err : std::numeric_limits<Scalar>::quiet_NaN();
+    solved_once_ = true;
     const auto t1 = Clock::now();
-    // 2. The QP.
-    assemble(q, problem_, false);
-    const auto t2 = Clock::now();
-    QpStatus st = qp_solve_into(solver_, problem_, settings_.qp, result_,
-                                settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold);
-    report_.qp_status = st;
-    report_.qp_status_hard = st;
-    report_.qp_iterations = result_.iterations;
-    warm_ok_ = st == QpStatus::Solved;
-    bool solved = st == QpStatus::Solved && result_.x.allFinite();
+    // 2. The QP; with the far-pair rule, solved again with the pairs the step would bring within
+    //    far_distance put back (to first order: |J dq| per point against the box distance).
+    double t_assemble = 0, t_qp = 0;
+    bool solved = false;
     const QpResult<Scalar>* used = &result_;
-    report_.status = StepStatus::Solved;
-    if (!solved && has_hard_rows_) {
-      assemble(q, fallback_, true);
-      const QpStatus st2 = qp_solve_into(solver_, fallback_, settings_.qp, fallback_result_);
-      report_.qp_status = st2;
-      report_.qp_iterations += fallback_result_.iterations;
-      solved = st2 == QpStatus::Solved && fallback_result_.x.allFinite();
-      used = &fallback_result_;
-      report_.status = StepStatus::KinematicsRelaxed;
+    for (int round = 0;; ++round) {
+      const auto ta = Clock::now();
+      assemble(q, problem_, false);
+      const auto tb = Clock::now();
+      QpStatus st = qp_solve_into(solver_, problem_, settings_.qp, result_,
+                                  settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold);
+      report_.qp_status = st;
+      report_.qp_status_hard = st;
+      report_.qp_iterations += result_.iterations;
+      warm_ok_ = st == QpStatus::Solved;
+      solved = st == QpStatus::Solved && result_.x.allFinite();
+      used = &result_;
+      report_.status = StepStatus::Solved;
+      if (!solved && has_hard_rows_) {
+        assemble(q, fallback_, true);
+        const QpStatus st2 = qp_solve_into(solver_, fallback_, settings_.qp, fallback_result_);
+        report_.qp_status = st2;
+        report_.qp_iterations += fallback_result_.iterations;
+        solved = st2 == QpStatus::Solved && fallback_result_.x.allFinite();
+        used = &fallback_result_;
+        report_.status = StepStatus::KinematicsRelaxed;
+      }
+      const auto tc = Clock::now();
+      t_assemble += seconds(ta, tb);
+      t_qp += seconds(tb, tc);
+      if (!solved || report_.skipped_pairs == 0 || round >= 2) break;
+      if (!restore_approached_pairs(used->x)) break;
+      ++report_.far_resolves;
+      Scalar ignored = Scalar(0);
+      for (Pair& p : pairs_) {
+        if (p.restored) {
+          evaluate_pair(p, ignored);
+          p.restored = false;
+        }
+      }
+      evaluate_writhe_tasks();
     }
-    const auto t3 = Clock::now();
     if (solved) {
       dq_ = used->x;
     } else {
@@ -385,8 +547,8 @@ class TopologyStep {
     }
     finish_report(*used, solved);
     report_.time_writhe = seconds(t0, t1);
-    report_.time_assemble = seconds(t1, t2);
-    report_.time_qp = seconds(t2, t3);
+    report_.time_assemble = t_assemble;
+    report_.time_qp = t_qp;
     report_.time_total = seconds(t0, Clock::now());
     return dq_;
   }
@@ -401,8 +563,8 @@ class TopologyStep {
   const QpProblem<Scalar>& problem() const noexcept { return problem_; }
 
  private:
-  enum class PairKind { Tracking, Guard };
-  enum class TaskKind { Pair, Kinematic };
+  enum class PairKind { Tracking, Guard, Writhe };  // Writhe: only its sum is used
+  enum class TaskKind { Pair, Kinematic, Writhe, Bound };
   struct Task {
     TaskKind kind;
     int index;
@@ -413,6 +575,9 @@ class TopologyStep {
     Matrix3X P;
     Matrix J;  // 3N x columns.size()
     bool valid = false;
+    Scalar length = Scalar(0);        // chain_length(P) (far-pair rule)
+    Scalar displacement = Scalar(0);  // max over points of |J dq| (far-pair rule)
+    Vector dqc, jdq;                  // dq on the chain's columns, J dq
   };
   struct Pair {
     int a = 0, b = 0;
@@ -424,6 +589,27 @@ class TopologyStep {
     Matrix Jc;  // (n1 n2) x (cols_a + cols_b)
     Matrix JT;  // (n1 n2) x nq
     bool has_target = false;
+    bool tracked_sum = false;        // a writhe tracking task uses w (never skipped)
+    bool needs_sum = false;          // a writhe task or bound uses w and wrow
+    bool skipped = false;            // by the far-pair rule, this frame
+    bool predicted_valid = false;    // `predicted` holds last frame's T + J_T dq
+    Scalar w = Scalar(0);            // sum of T
+    RowVector wrow;                  // dw/dq = 1' J_T (1 x nq)
+    Scalar far_bound = Scalar(0);    // gli_far_bound of w when skipped
+    bool c_rows_zero[2] = {false, false};  // its rows of problem_ / fallback_ C are zero
+    bool restored = false;                 // put back by the far-pair check this frame
+    Scalar box_distance = Scalar(0);
+  };
+  struct WritheTask {
+    std::vector<std::pair<int, Scalar>> terms;  // (pair index, coefficient)
+    Scalar weight = Scalar(1);
+    Scalar target = Scalar(0);
+    bool has_target = false;
+    Scalar value = Scalar(0);
+  };
+  struct WritheBound {
+    int pair = 0;
+    Scalar limit = Scalar(0.5);
   };
   struct Kinematic {
     Index m = 0;
@@ -441,6 +627,31 @@ class TopologyStep {
     shaped_ = false;
     warm_ok_ = false;
     have_prediction_ = false;
+  }
+  bool valid_chain(int c) const { return c >= 0 && static_cast<std::size_t>(c) < chains_.size(); }
+  bool check_kind(int t, TaskKind kind) const {
+    if (!check_task(t)) return false;
+    const bool ok = tasks_[static_cast<std::size_t>(t)].kind == kind;
+    TOPOCOORDS_ENSURE(ok, "TopologyStep: the task is not of the kind this call needs");
+    return ok;
+  }
+  /// The pair (a, b) or (b, a) whose sum a writhe task or bound uses: an existing pair of those
+  /// chains, else a new Writhe pair (no rows of its own).
+  int writhe_pair(int a, int b) {
+    for (std::size_t k = 0; k < pairs_.size(); ++k) {
+      const Pair& p = pairs_[k];
+      if ((p.a == a && p.b == b) || (p.a == b && p.b == a)) return static_cast<int>(k);
+    }
+    Pair p;
+    p.a = a;
+    p.b = b;
+    p.kind = PairKind::Writhe;
+    p.weight = Scalar(0);
+    p.bounded = false;
+    p.n1 = chains_[static_cast<std::size_t>(a)].N - 1;
+    p.n2 = chains_[static_cast<std::size_t>(b)].N - 1;
+    pairs_.push_back(std::move(p));
+    return static_cast<int>(pairs_.size()) - 1;
   }
   bool check_chain_index(int c) const {
     const bool ok = c >= 0 && static_cast<std::size_t>(c) < chains_.size();
@@ -493,6 +704,9 @@ class TopologyStep {
     for (const Kinematic& k : kin_) {
       if (!k.valid) return false;
     }
+    for (const WritheTask& t : writhe_tasks_) {
+      if (!t.has_target) return false;
+    }
     const Scalar s = settings_.penetration_bound;
     return s >= Scalar(0) && settings_.max_step > Scalar(0);  // false for NaN as well
   }
@@ -506,14 +720,20 @@ class TopologyStep {
     soft_rows_ = 0;
     for (Pair& p : pairs_) {
       const Index r = p.n1 * p.n2;
-      p.T.resize(p.n1, p.n2);
-      p.predicted.resize(p.n1, p.n2);
-      p.Jc.resize(r, chains_[static_cast<std::size_t>(p.a)].J.cols() +
-                         chains_[static_cast<std::size_t>(p.b)].J.cols());
-      p.JT.resize(r, nq_);
+      // zero-filled: a pair skipped by the far-pair rule keeps these (finite) values
+      p.T.setZero(p.n1, p.n2);
+      p.predicted.setZero(p.n1, p.n2);
+      p.Jc.setZero(r, chains_[static_cast<std::size_t>(p.a)].J.cols() +
+                          chains_[static_cast<std::size_t>(p.b)].J.cols());
+      p.JT.setZero(r, nq_);
+      p.wrow.setZero(nq_);
+      p.predicted_valid = false;
+      p.c_rows_zero[0] = p.c_rows_zero[1] = false;
       if (p.kind == PairKind::Tracking) tracking_rows_ += r;
       if (p.bounded) penetration_rows_ += r;
     }
+    tracking_rows_ += static_cast<Index>(writhe_tasks_.size());
+    bound_rows_ = static_cast<Index>(bounds_.size());
     for (const Kinematic& k : kin_) {
       if (k.mode == KinematicMode::Hard) {
         hard_rows_ += k.m;
@@ -522,12 +742,83 @@ class TopologyStep {
       }
     }
     has_hard_rows_ = hard_rows_ > 0;
+    for (Chain& c : chains_) {
+      c.dqc.setZero(c.J.cols());
+      c.jdq.setZero(3 * c.N);
+    }
     Index maxN = 0;
     for (const Chain& c : chains_) maxN = std::max(maxN, c.N);
     wws_.reserve(maxN, maxN);
     grad_.g.resize(0, 12);
     dq_.setZero(nq_);
     shaped_ = true;
+  }
+
+  /// A pair skipped by the far-pair rule: no writhe computed, its rows ignored this frame.
+  void skip_pair(Pair& p) {
+    const Chain& A = chains_[static_cast<std::size_t>(p.a)];
+    const Chain& B = chains_[static_cast<std::size_t>(p.b)];
+    p.skipped = true;
+    p.far_bound = gli_far_bound(A.length, B.length, p.box_distance);
+    ++report_.skipped_pairs;
+    report_.far_writhe_bound = std::max(report_.far_writhe_bound, p.far_bound);
+    p.T.setZero();
+    p.w = Scalar(0);
+    p.predicted_valid = false;  // Jc, JT, wrow keep finite stale values; no row reads them
+  }
+  void evaluate_pair(Pair& p, Scalar& pred_err) {
+    const Chain& A = chains_[static_cast<std::size_t>(p.a)];
+    const Chain& B = chains_[static_cast<std::size_t>(p.b)];
+    writhe_matrix_into(A.P, B.P, p.T, wws_);
+    if (have_prediction_ && p.predicted_valid) {
+      pred_err = std::max(pred_err, (p.T - p.predicted).cwiseAbs().maxCoeff());
+    }
+    writhe_matrix_gradients_into(A.P, B.P, grad_, wws_);
+    p.Jc.setZero();
+    detail::accumulate_chain(grad_, 0, A.J, p.Jc, 0);
+    detail::accumulate_chain(grad_, 1, B.J, p.Jc, A.J.cols());
+    p.JT.setZero();
+    scatter(p.Jc, 0, A.columns, p.JT);
+    scatter(p.Jc, A.J.cols(), B.columns, p.JT);
+    p.w = p.T.sum();
+    if (p.needs_sum) p.wrow.noalias() = p.JT.colwise().sum();
+  }
+  void evaluate_writhe_tasks() {
+    for (WritheTask& t : writhe_tasks_) {
+      t.value = Scalar(0);
+      for (const auto& term : t.terms) t.value += term.second * pairs_[static_cast<std::size_t>(term.first)].w;
+    }
+  }
+  /// After a solve with skipped pairs: each chain's largest point displacement |J dq| (first
+  /// order); a skipped pair whose chains could come within far_distance (box distance minus both
+  /// displacements) is put back. Returns whether any was.
+  bool restore_approached_pairs(const Vector& x) {
+    for (Chain& c : chains_) {
+      c.displacement = Scalar(0);
+      if (c.J.cols() == 0) continue;
+      for (std::size_t j = 0; j < c.columns.size(); ++j) c.dqc(static_cast<Index>(j)) = x(c.columns[j]);
+      c.jdq.noalias() = c.J * c.dqc;
+      for (Index k = 0; k < c.N; ++k) c.displacement = std::max(c.displacement, c.jdq.template segment<3>(3 * k).norm());
+    }
+    bool any = false;
+    for (Pair& p : pairs_) {
+      if (!p.skipped) continue;
+      const Scalar d = chains_[static_cast<std::size_t>(p.a)].displacement +
+                       chains_[static_cast<std::size_t>(p.b)].displacement;
+      if (!(p.box_distance - d > settings_.far_distance)) {
+        p.skipped = false;
+        p.restored = true;
+        --report_.skipped_pairs;
+        any = true;
+      }
+    }
+    if (any) {  // the bound over what is still skipped
+      report_.far_writhe_bound = Scalar(0);
+      for (const Pair& p : pairs_) {
+        if (p.skipped) report_.far_writhe_bound = std::max(report_.far_writhe_bound, p.far_bound);
+      }
+    }
+    return any;
   }
 
   static void scatter(const Matrix& Jc, Index col0, const std::vector<int>& columns, Matrix& JT) {
@@ -539,6 +830,7 @@ class TopologyStep {
   /// Fills `p` for this frame. relaxed: hard kinematic rows become soft rows of weight
   /// fallback_kinematic_weight.
   void assemble(const Eigen::Ref<const Vector>& q, QpProblem<Scalar>& p, bool relaxed) {
+    const int which = relaxed ? 1 : 0;
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Index hard = relaxed ? 0 : hard_rows_;
     const Index gram = tracking_rows_ + soft_rows_ + (relaxed ? hard_rows_ : 0);
@@ -549,16 +841,17 @@ class TopologyStep {
     p.g.resize(nq_);
     p.A.resize(hard, nq_);
     p.b.resize(hard);
-    p.C.resize(penetration_rows_, nq_);
-    p.l.resize(penetration_rows_);
-    p.u.resize(penetration_rows_);
+    const Index crows = penetration_rows_ + bound_rows_;
+    p.C.resize(crows, nq_);
+    p.l.resize(crows);
+    p.u.resize(crows);
     p.lb.resize(nq_);
     p.ub.resize(nq_);
     Index gr = 0, ar = 0, cr = 0;
     const Scalar s = settings_.penetration_bound;
     const Scalar step = settings_.max_step;
     Index dropped = 0;
-    for (const Pair& pr : pairs_) {
+    for (Pair& pr : pairs_) {
       const Index r = pr.n1 * pr.n2;
       if (pr.kind == PairKind::Tracking) {
         const Scalar sw = std::sqrt(pr.weight);
@@ -570,7 +863,17 @@ class TopologyStep {
         }
         gr += r;
       }
-      if (pr.bounded) {
+      if (pr.bounded && pr.skipped) {
+        // far-pair rule: the rows are ignored (infinite bounds); C holds zeros there
+        bool& zero = pr.c_rows_zero[which];
+        if (!zero) p.C.middleRows(cr, r).setZero();
+        zero = true;
+        p.l.segment(cr, r).setConstant(-inf);
+        p.u.segment(cr, r).setConstant(inf);
+        dropped += r;
+        cr += r;
+      } else if (pr.bounded) {
+        pr.c_rows_zero[which] = false;
         p.C.middleRows(cr, r) = pr.JT;
         for (Index j = 0; j < pr.n2; ++j) {
           for (Index i = 0; i < pr.n1; ++i) {
@@ -595,6 +898,40 @@ class TopologyStep {
         }
         cr += r;
       }
+    }
+    // Writhe bounds (tangle avoidance): |w + wrow dq| <= max(limit, |w|), same drop rule.
+    for (const WritheBound& wb : bounds_) {
+      const Pair& pr = pairs_[static_cast<std::size_t>(wb.pair)];
+      bool drop = pr.skipped;
+      if (!pr.skipped) {
+        p.C.row(cr) = pr.wrow;
+        if (settings_.drop_inactive_rows && step < inf) {
+          const Scalar reach = pr.wrow.cwiseAbs().sum() * step * Scalar(1.01);
+          drop = std::abs(pr.w) + reach < wb.limit;
+        }
+      } else {
+        p.C.row(cr).setZero();
+      }
+      if (drop) {
+        p.l(cr) = -inf;
+        p.u(cr) = inf;
+        ++dropped;
+      } else {
+        const Scalar bound = std::max(wb.limit, std::abs(pr.w));
+        p.l(cr) = -bound - pr.w;
+        p.u(cr) = bound - pr.w;
+      }
+      ++cr;
+    }
+    // Writhe tracking rows: sqrt(weight) (sum_k c_k wrow_k) dq ~ -sqrt(weight) (value - target).
+    for (const WritheTask& t : writhe_tasks_) {
+      const Scalar sw = std::sqrt(t.weight);
+      p.J.row(gr).setZero();
+      for (const auto& term : t.terms) {
+        p.J.row(gr) += (sw * term.second) * pairs_[static_cast<std::size_t>(term.first)].wrow;
+      }
+      e_(gr) = sw * (t.value - t.target);
+      ++gr;
     }
     for (const Kinematic& k : kin_) {
       const bool as_hard = k.mode == KinematicMode::Hard && !relaxed;
@@ -623,7 +960,7 @@ class TopologyStep {
       p.lb(i) = std::min(lo, Scalar(0));  // a joint outside its limits may not go further out
       p.ub(i) = std::max(hi, Scalar(0));
     }
-    report_.penetration_rows = penetration_rows_ - dropped;
+    report_.penetration_rows = crows - dropped;
     report_.dropped_rows = dropped;
   }
 
@@ -632,11 +969,15 @@ class TopologyStep {
     Scalar track = 0, pred_track = 0, excess = -inf;
     const Scalar s = settings_.penetration_bound;
     for (Pair& p : pairs_) {
+      if (p.skipped) continue;
       // predicted = T + J_T dq, reshaped column-major.
+      Eigen::Map<Vector> pred(p.predicted.data(), p.n1 * p.n2);
+      pred.noalias() = p.JT * dq_;
+      p.predicted += p.T;
+      p.predicted_valid = solved;
       for (Index j = 0; j < p.n2; ++j) {
         for (Index i = 0; i < p.n1; ++i) {
-          const Scalar lin = p.T(i, j) + p.JT.row(i + p.n1 * j).dot(dq_);
-          p.predicted(i, j) = lin;
+          const Scalar lin = p.predicted(i, j);
           if (p.kind == PairKind::Tracking) {
             track = std::max(track, std::abs(p.T(i, j) - p.target(i, j)));
             pred_track = std::max(pred_track, std::abs(lin - p.target(i, j)));
@@ -658,6 +999,25 @@ class TopologyStep {
       }
     }
     report_.kinematic_residual = kres;
+    Scalar wtrack = 0, wpred = 0, wexcess = -inf;
+    for (const WritheTask& t : writhe_tasks_) {
+      if (t.weight == Scalar(0)) continue;
+      Scalar lin = t.value;
+      for (const auto& term : t.terms) {
+        lin += term.second * pairs_[static_cast<std::size_t>(term.first)].wrow.dot(dq_);
+      }
+      wtrack = std::max(wtrack, std::abs(t.value - t.target));
+      wpred = std::max(wpred, std::abs(lin - t.target));
+    }
+    for (const WritheBound& wb : bounds_) {
+      const Pair& pr = pairs_[static_cast<std::size_t>(wb.pair)];
+      if (pr.skipped) continue;
+      const Scalar lin = pr.w + pr.wrow.dot(dq_);
+      wexcess = std::max(wexcess, std::abs(lin) - std::max(wb.limit, std::abs(pr.w)));
+    }
+    report_.writhe_tracking_error = wtrack;
+    report_.predicted_writhe_tracking_error = wpred;
+    report_.writhe_bound_excess = wexcess == -inf ? Scalar(0) : wexcess;
     if (solved) {
       for (const QpActiveConstraint& a : r.active_set) {
         if (a.kind == QpConstraintKind::Inequality) ++report_.active_penetration;
@@ -677,7 +1037,10 @@ class TopologyStep {
   Vector lo_, hi_;
 
   bool shaped_ = false, warm_ok_ = false, have_prediction_ = false, has_hard_rows_ = false;
-  Index tracking_rows_ = 0, penetration_rows_ = 0, hard_rows_ = 0, soft_rows_ = 0;
+  Index tracking_rows_ = 0, penetration_rows_ = 0, hard_rows_ = 0, soft_rows_ = 0, bound_rows_ = 0;
+  bool solved_once_ = false;
+  std::vector<WritheTask> writhe_tasks_;
+  std::vector<WritheBound> bounds_;
   WritheWorkspace<Scalar> wws_;
   WritheGradients<Scalar> grad_;
   QpProblem<Scalar> problem_, fallback_;
