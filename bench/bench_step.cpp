@@ -47,6 +47,7 @@ struct ChainSlot {
   int id = -1;
   Eigen::Matrix3Xd P;
   MatX J;
+  bool constant = false;  // an external partner (a ring, a strand): P fixed, no Jacobian
 };
 
 struct Scene {
@@ -56,6 +57,7 @@ struct Scene {
   std::vector<int> foot_links;
   std::vector<MatX> foot_J;
   MatX K;  // stacked foot rows
+  VecX r;  // their right-hand sides
   int feet_task = -1;
   std::vector<int> tracks;
   topocoords::TopologyStep<double> step{0};
@@ -68,11 +70,25 @@ struct Scene {
     return static_cast<int>(chains.size()) - 1;
   }
   int link(const std::string& name) const { return tree.find_link(name); }
+  int add_constant(const Eigen::Matrix3Xd& P) {
+    ChainSlot s;
+    s.P = P;
+    s.constant = true;
+    chains.push_back(std::move(s));
+    return static_cast<int>(chains.size()) - 1;
+  }
+  int id(int slot) const { return chains[static_cast<std::size_t>(slot)].id; }
+  /// Held points move towards these targets (none: held in place), by at most 1 cm a frame.
+  std::vector<Vec3> targets;
 
   void finish(const std::vector<std::pair<int, int>>& tracked,
-              const std::vector<std::pair<int, int>>& guards) {
+              const std::vector<std::pair<int, int>>& guards, double amplitude = 0.3) {
     step = topocoords::TopologyStep<double>(tree.num_coordinates());
-    for (ChainSlot& c : chains) c.id = step.add_chain(c.chain.size(), c.chain.coordinates());
+    for (ChainSlot& c : chains) {
+      c.id = c.constant ? step.add_constant_chain(c.P.cols())
+                        : step.add_chain(c.chain.size(), c.chain.coordinates());
+      if (c.constant) step.set_chain_points(c.id, c.P);
+    }
     topocoords::TopologyCoordinates<double> target{0.5, -0.785398, Eigen::Vector2d::Zero()};
     for (const auto& pr : tracked) {
       const int t = step.add_pair_tracking(chains[static_cast<std::size_t>(pr.first)].id,
@@ -87,15 +103,16 @@ struct Scene {
                           chains[static_cast<std::size_t>(pr.second)].id);
     }
     const auto rows = static_cast<Eigen::Index>(3 * foot_links.size());
-    feet_task = step.add_kinematic_rows(rows);
+    if (rows > 0) feet_task = step.add_kinematic_rows(rows);
     K.setZero(rows, tree.num_coordinates());
+    r.setZero(rows);
     foot_J.resize(foot_links.size());
     step.set_joint_limits(tree.lower_limits(), tree.upper_limits());
     step.settings().max_step = 0.05;
     // A start pose inside the limits: arms forward and a little bent.
     q0 = VecX::Zero(tree.num_coordinates());
     std::mt19937_64 rng(1);
-    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    std::uniform_real_distribution<double> u(-amplitude, amplitude);
     for (Eigen::Index i = 0; i < q0.size(); ++i) {
       const double lo = tree.lower_limits()(i), hi = tree.upper_limits()(i);
       double v = u(rng);
@@ -109,18 +126,23 @@ struct Scene {
   const VecX& frame(const VecX& q) {
     topocoords::forward_kinematics_into(tree, q, ks);
     for (ChainSlot& c : chains) {
+      if (c.constant) continue;
       topocoords::chain_points_into(ks, c.chain, c.P);
       topocoords::chain_jacobian_compact_into(tree, ks, c.chain, c.J);
       step.set_chain(c.id, c.P, c.J);
     }
     kinematic_rows();
-    step.set_kinematic_rows(feet_task, K, VecX::Zero(K.rows()));
+    if (feet_task >= 0) step.set_kinematic_rows(feet_task, K, r);
     return step.solve(q);
   }
   void kinematic_rows() {
     for (std::size_t f = 0; f < foot_links.size(); ++f) {
       topocoords::point_jacobian_into(tree, ks, foot_links[f], Vec3::Zero(), foot_J[f]);
       K.middleRows(static_cast<Eigen::Index>(3 * f), 3) = foot_J[f];
+      if (f < targets.size()) {
+        const Vec3 gap = targets[f] - topocoords::link_point(ks, foot_links[f], Vec3::Zero());
+        r.segment<3>(static_cast<Eigen::Index>(3 * f)) = gap.cwiseMax(-0.01).cwiseMin(0.01);
+      }
     }
   }
 };
@@ -160,6 +182,84 @@ Scene two_humans() {
   return s;
 }
 
+/// Fig. 16: an octopus (make_octopus: 8 legs x 12 gimbal segments, 288 DOF); each leg tip moves
+/// towards a target below and outside it (3 hard rows per tip), every leg pair under a writhe
+/// bound |w| <= 0.5 and a guard pair (28 + 28 pair tasks, 28 x 144 penetration rows). far:
+/// the far-pair rule with far_distance = 0.1 (about one segment); otherwise every pair is
+/// evaluated each frame.
+Scene octopus288(bool far) {
+  Scene s;
+  s.tree = topocoords::make_octopus<double>();
+  std::vector<int> legs;
+  for (int i = 0; i < 8; ++i) {
+    const std::string leg = "leg" + std::to_string(i) + "_";
+    legs.push_back(s.add(s.link(leg + "0"), s.link(leg + "tip")));
+    s.foot_links.push_back(s.link(leg + "tip"));
+    const double a = 2 * 3.14159265358979323846 * i / 8;
+    s.targets.emplace_back(0.8 * std::cos(a + 0.3), 0.8 * std::sin(a + 0.3), -0.5);
+  }
+  std::vector<std::pair<int, int>> guards;
+  for (int i = 0; i < 8; ++i)
+    for (int j = i + 1; j < 8; ++j) guards.emplace_back(legs[static_cast<std::size_t>(i)], legs[static_cast<std::size_t>(j)]);
+  s.finish({}, guards, 0.05);
+  for (const auto& g : guards) s.step.add_writhe_bound(s.id(g.first), s.id(g.second), 0.5);
+  s.step.settings().max_step = 0.05;
+  if (far) s.step.settings().far_distance = 0.1;
+  return s;
+}
+
+/// A closed polygon of n segments (last point == first), radius r, in the plane through c with
+/// normal along `axis` (0 = x, 1 = y, 2 = z).
+Eigen::Matrix3Xd ring(int n, double r, const Vec3& c, int axis) {
+  Eigen::Matrix3Xd P(3, n + 1);
+  for (int i = 0; i <= n; ++i) {
+    const double t = 2 * 3.14159265358979323846 * (i % n) / n;
+    Vec3 p(r * std::cos(t), r * std::sin(t), 0);
+    if (axis == 0) p = Vec3(0, p.x(), p.y());
+    if (axis == 1) p = Vec3(p.x(), 0, p.y());
+    P.col(i) = c + p;
+  }
+  return P;
+}
+
+/// Eq. (10), one frame of a shirt: an arm of 6 gimbal segments (make_serial_chain, along x)
+/// tracking the total writhe with a 16-segment ring around its middle (target 0.6), a guard on
+/// the pair (6 x 16 penetration rows).
+Scene through_rings() {
+  Scene s;
+  s.tree = topocoords::make_serial_chain<double>(6, JointType::Gimbal, 0.1);
+  const int arm = s.add(s.link("link0"), s.link("linktip"));
+  const int loop = s.add_constant(ring(16, 0.08, Vec3(0.3, 0, 0.02), 0));
+  s.finish({}, {{arm, loop}}, 0.1);
+  const int w = s.step.add_writhe_tracking({{s.id(arm), s.id(loop)}}, {1.0}, 10.0);
+  s.step.set_writhe_target(w, 0.6);
+  return s;
+}
+
+/// Eq. (11): a chain of 12 universal segments tangling with a bundle of 3 strands (mean writhe
+/// target 1, spread rows) while two other strands are held at |w| <= 0.5; guards on all 5 pairs.
+Scene bundle() {
+  Scene s;
+  s.tree = topocoords::make_serial_chain<double>(12, JointType::Universal, 0.1);
+  const int c = s.add(s.link("link0"), s.link("linktip"));
+  std::vector<int> strands;
+  for (int m = 0; m < 5; ++m) {
+    Eigen::Matrix3Xd P(3, 13);
+    const double y = m < 3 ? 0.1 + 0.02 * m : -0.15 - 0.1 * (m - 3);
+    for (int i = 0; i <= 12; ++i) P.col(i) = Vec3(0.1 * i - 0.05, y, 0.03 * (m % 3) - 0.03);
+    strands.push_back(s.add_constant(P));
+  }
+  std::vector<std::pair<int, int>> guards;
+  for (int m : strands) guards.emplace_back(c, m);
+  s.finish({}, guards, 0.1);
+  const int mean = s.step.add_bundle_tracking(
+      s.id(c), {s.id(strands[0]), s.id(strands[1]), s.id(strands[2])});
+  s.step.set_writhe_target(mean, 1.0);
+  s.step.add_writhe_bound(s.id(c), s.id(strands[3]), 0.5);
+  s.step.add_writhe_bound(s.id(c), s.id(strands[4]), 0.5);
+  return s;
+}
+
 void run(benchmark::State& state, Scene s) {
   VecX q = s.q0;
   double writhe = 0, qp = 0, assemble = 0, iters = 0, frames = 0, failed = 0;
@@ -185,6 +285,7 @@ void run(benchmark::State& state, Scene s) {
   state.counters["nq"] = static_cast<double>(s.tree.num_coordinates());
   state.counters["pen_rows"] = static_cast<double>(s.step.problem().C.rows());
   state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
+  state.counters["skipped_pairs"] = static_cast<double>(s.step.report().skipped_pairs);
 }
 
 void run_fk(benchmark::State& state, Scene s) {
@@ -204,12 +305,27 @@ void run_fk(benchmark::State& state, Scene s) {
 }
 
 void BM_Step_human42(benchmark::State& state) { run(state, human42()); }
+/// The same frames solved from a cold start (no warm start of the QP's active set).
+void BM_Step_human42_cold(benchmark::State& state) {
+  Scene s = human42();
+  s.step.settings().warm_start = false;
+  run(state, std::move(s));
+}
+void BM_Step_octopus288(benchmark::State& state) { run(state, octopus288(true)); }
+void BM_Step_octopus288_all_pairs(benchmark::State& state) { run(state, octopus288(false)); }
+void BM_Step_through_rings(benchmark::State& state) { run(state, through_rings()); }
+void BM_Step_bundle(benchmark::State& state) { run(state, bundle()); }
 void BM_Step_two_humans(benchmark::State& state) { run(state, two_humans()); }
 void BM_FK_only_human42(benchmark::State& state) { run_fk(state, human42()); }
 void BM_FK_only_two_humans(benchmark::State& state) { run_fk(state, two_humans()); }
 
 BENCHMARK(BM_Step_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_two_humans)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_human42_cold)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_octopus288)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_two_humans)->Unit(benchmark::kMicrosecond);
 

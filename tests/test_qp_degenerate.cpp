@@ -497,3 +497,60 @@ TEST_CASE("qp: a Hessian singular to working precision with harmless pivots is r
   CAPTURE(refused, trials);
   CHECK(refused == trials);
 }
+
+// A row with l = -inf and u = +inf constrains nothing: it is left out before anything reads it
+// (so a caller may switch rows off without copying them, as the step does with rows it proves
+// inactive). Its entries of C are not read, even NaN ones; its multiplier is 0; active-set indices
+// and warm starts keep referring to the rows of C as given.
+TEST_CASE("qp: free rows are left out and never read", "[qp][degenerate]") {
+  std::mt19937_64 rng(77);
+  DualActiveSetSolver<double> solver;
+  for (int trial = 0; trial < 50; ++trial) {
+    RandomQpShape shape;
+    shape.n = 3 + static_cast<int>(rng() % 10);
+    shape.mi = 4 + static_cast<int>(rng() % 12);
+    shape.me = static_cast<int>(rng() % 2);
+    shape.bounds = trial % 2 == 0;
+    const auto base = random_qp<double>(rng, shape);
+    const auto ref = solver.solve(base);
+    REQUIRE(ref.status == QpStatus::Solved);
+    // interleave free rows (garbage, NaN included) between the rows of C
+    QpProblem<double> p = base;
+    p.C.resize(0, base.g.size());
+    p.l.resize(0);
+    p.u.resize(0);
+    std::vector<Eigen::Index> original;
+    for (Eigen::Index i = 0; i < base.C.rows(); ++i) {
+      if (rng() % 2 == 0) {
+        Eigen::RowVectorXd junk = Eigen::RowVectorXd::Constant(base.g.size(), 1e200);
+        junk(0) = kNaN;
+        add_row(p, junk, -kInf, kInf);
+      }
+      original.push_back(p.C.rows());
+      add_row(p, base.C.row(i), base.l(i), base.u(i));
+    }
+    add_row(p, Eigen::RowVectorXd::Constant(base.g.size(), kInf), -kInf, kInf);
+    const auto r = solver.solve(p);
+    CAPTURE(trial);
+    REQUIRE(r.status == QpStatus::Solved);
+    CHECK((r.x - ref.x).cwiseAbs().maxCoeff() <= 1e-12 * std::max(1.0, ref.x.cwiseAbs().maxCoeff()));
+    for (Eigen::Index i = 0; i < base.C.rows(); ++i) {
+      CHECK(std::abs(r.z(original[static_cast<std::size_t>(i)]) - ref.z(i)) <= 1e-9 * std::max(1.0, std::abs(ref.z(i))));
+    }
+    for (Eigen::Index i = 0; i < p.C.rows(); ++i) {
+      if (p.l(i) == -kInf && p.u(i) == kInf) CHECK(r.z(i) == 0);
+    }
+    for (const auto& a : r.active_set) {
+      if (a.kind == QpConstraintKind::Inequality) CHECK(!(p.l(a.index) == -kInf && p.u(a.index) == kInf));
+    }
+    // a warm start from this result (indices into the padded C) reproduces it
+    const auto w = solver.solve(p, QpSettings<double>(), r);
+    REQUIRE(w.status == QpStatus::Solved);
+    CHECK(w.iterations <= r.iterations);
+    CHECK((w.x - r.x).cwiseAbs().maxCoeff() <= 1e-12 * std::max(1.0, r.x.cwiseAbs().maxCoeff()));
+  }
+  // NaN in a row that does constrain is still InvalidInput
+  QpProblem<double> bad = identity_problem(3, 1.0);
+  add_row(bad, row({kNaN, 0, 0}), -1, kInf);
+  CHECK(solve_checked(bad).status == QpStatus::InvalidInput);
+}

@@ -87,8 +87,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const int cap = settings.max_iterations >= 0 ? settings.max_iterations
                                                : std::max(50, 5 * (n + me + mi + (with_bounds ? 2 * n : 0)));
   if (r.iterations < 0 || r.iterations > cap) topocoords_fuzz::fail();
+  // Rows with l = -inf and u = +inf constrain nothing and are not read (docs/qp.md).
+  bool c_finite = true;
+  if (!mismatch) {
+    for (int r = 0; r < mi; ++r) {
+      const bool free_row = p.l(r) == -std::numeric_limits<double>::infinity() &&
+                            p.u(r) == std::numeric_limits<double>::infinity();
+      if (!free_row && !p.C.row(r).allFinite()) c_finite = false;
+    }
+  }
   const bool data_finite = p.H.allFinite() && p.g.allFinite() && p.A.allFinite() &&
-                           p.b.allFinite() && p.C.allFinite();
+                           p.b.allFinite() && c_finite;
   if (r.status == topocoords::QpStatus::Solved) {
     if (mismatch || !data_finite) topocoords_fuzz::fail();
     if (r.x.size() != n || !r.x.allFinite()) topocoords_fuzz::fail();

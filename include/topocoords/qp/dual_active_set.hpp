@@ -146,6 +146,12 @@ class DualActiveSetSolver {
   // ----- problem description for the current solve -----
   const Problem* p_ = nullptr;
   Index n_ = 0, me_ = 0, mi_ = 0, nb_ = 0, m_ = 0;  // m_ = me_ + mi_ + nb_ constraint ids
+  // Rows of C with l = -inf and u = +inf are left out before anything reads them: mi_ counts
+  // the live rows, live_[k] is the row of C behind inequality k, pos_[i] the inverse (-1: left
+  // out), mc_ = C.rows(). Buffers are sized for mc_ so a changing live count never allocates.
+  Index mc_ = 0;
+  std::vector<Index> live_, pos_;
+  Vector zl_;
   bool dense_ = true;
   Scalar eps_ = std::numeric_limits<Scalar>::epsilon();
   Scalar feas_tol_ = 0, dep_tol_ = 0;
@@ -211,7 +217,7 @@ class DualActiveSetSolver {
   void size_result(Result& r) const {
     r.x.resize(n_);
     r.y.resize(me_);
-    r.z.resize(mi_);
+    r.z.resize(mc_);
     r.z_bounds.resize(nb_);
   }
 
@@ -321,7 +327,8 @@ class DualActiveSetSolver {
     const Index n = p.g.size();
     n_ = n;
     me_ = p.A.rows();
-    mi_ = p.C.rows();
+    mc_ = p.C.rows();
+    mi_ = mc_;
     nb_ = p.has_bounds() ? n : 0;
     m_ = me_ + mi_ + nb_;
     auto cols_ok = [n](const Matrix& M) { return M.cols() == n || (M.rows() == 0 && M.cols() == 0); };
@@ -338,15 +345,31 @@ class DualActiveSetSolver {
         !(s.symmetry_tolerance >= 0) || !(s.verification_tolerance >= 0))
       return QpStatus::InvalidInput;
 
-    if (!all_finite(p.g) || !all_finite(p.A) || !all_finite(p.b) || !all_finite(p.C))
-      return QpStatus::InvalidInput;
+    if (any_nan(p.l) || any_nan(p.u) || any_nan(p.lb) || any_nan(p.ub)) return QpStatus::InvalidInput;
+    // The live rows of C (a row with l = -inf and u = +inf constrains nothing and is not read).
+    live_.clear();
+    live_.reserve(static_cast<std::size_t>(mc_));  // once: the live count varies frame to frame
+    pos_.assign(static_cast<std::size_t>(mc_), Index(-1));
+    for (Index i = 0; i < mc_; ++i) {
+      if (p.l(i) == -inf() && p.u(i) == inf()) continue;
+      pos_[static_cast<std::size_t>(i)] = static_cast<Index>(live_.size());
+      live_.push_back(i);
+    }
+    mi_ = static_cast<Index>(live_.size());
+    m_ = me_ + mi_ + nb_;
+    if (!all_finite(p.g) || !all_finite(p.A) || !all_finite(p.b)) return QpStatus::InvalidInput;
     // Magnitudes beyond sqrt(max()) (1.3e154 in double): squares and products of the data would
     // overflow (dependency and feasibility tests included), so such a problem is rejected rather
     // than answered wrongly. Rescale it. (Found by fuzz_qp: a row 1e300 * x = 0 was accepted.)
-    if (!within_range(p.g) || !within_range(p.A) || !within_range(p.b) || !within_range(p.C) ||
+    if (!within_range(p.g) || !within_range(p.A) || !within_range(p.b) ||
         !within_range(p.H) || !within_range(p.d) || !within_range(p.J))
       return QpStatus::InvalidInput;
-    if (any_nan(p.l) || any_nan(p.u) || any_nan(p.lb) || any_nan(p.ub)) return QpStatus::InvalidInput;
+    if (mi_ == mc_) {
+      if (!all_finite(p.C) || !within_range(p.C)) return QpStatus::InvalidInput;
+    } else {
+      for (Index i : live_)
+        if (!within_range(p.C.row(i))) return QpStatus::InvalidInput;  // NaN fails as well
+    }
     if (p.hessian_form == QpHessianForm::Dense) {
       if (!all_finite(p.H)) return QpStatus::InvalidInput;
       if (n > 0) {
@@ -366,9 +389,12 @@ class DualActiveSetSolver {
   // Classifies every constraint; Infeasible for l > u, l = +inf, u = -inf, inconsistent zero rows.
   QpStatus classify() {
     const Problem& p = *p_;
-    lo_.resize(m_);
-    hi_.resize(m_);
-    norm_.resize(m_);
+    const Index capacity = me_ + mc_ + nb_;  // >= m_: no allocation when the live count changes
+    lo_.resize(capacity);
+    hi_.resize(capacity);
+    norm_.resize(capacity);
+    type_.reserve(static_cast<std::size_t>(capacity));
+    active_.reserve(static_cast<std::size_t>(capacity));
     type_.resize(static_cast<std::size_t>(m_));
     active_.assign(static_cast<std::size_t>(m_), 0);
     if (me_ > 0) {
@@ -377,17 +403,28 @@ class DualActiveSetSolver {
       norm_.head(me_) = p.A.rowwise().norm();
     }
     if (mi_ > 0) {
-      lo_.segment(me_, mi_) = p.l;
-      hi_.segment(me_, mi_) = p.u;
-      Ct_ = p.C.transpose();  // rows of C contiguous: scans, row products, normals
-      norm_.segment(me_, mi_) = Ct_.colwise().norm().transpose();
+      // C' of the live rows, contiguous: scans, row products, normals
+      if (mi_ == mc_) {
+        lo_.segment(me_, mi_) = p.l;
+        hi_.segment(me_, mi_) = p.u;
+        Ct_ = p.C.transpose();
+      } else {
+        Ct_.resize(n_, mc_);
+        for (Index k = 0; k < mi_; ++k) {
+          const Index i = live_[static_cast<std::size_t>(k)];
+          lo_(me_ + k) = p.l(i);
+          hi_(me_ + k) = p.u(i);
+          Ct_.col(k) = p.C.row(i).transpose();
+        }
+      }
+      norm_.segment(me_, mi_) = Ct_.leftCols(mi_).colwise().norm().transpose();
     }
     if (nb_ > 0) {
-      if (p.lb.size() != 0) lo_.tail(nb_) = p.lb;
-      else lo_.tail(nb_).setConstant(-inf());
-      if (p.ub.size() != 0) hi_.tail(nb_) = p.ub;
-      else hi_.tail(nb_).setConstant(inf());
-      norm_.tail(nb_).setOnes();
+      if (p.lb.size() != 0) lo_.segment(me_ + mi_, nb_) = p.lb;
+      else lo_.segment(me_ + mi_, nb_).setConstant(-inf());
+      if (p.ub.size() != 0) hi_.segment(me_ + mi_, nb_) = p.ub;
+      else hi_.segment(me_ + mi_, nb_).setConstant(inf());
+      norm_.segment(me_ + mi_, nb_).setOnes();
     }
     for (Index id = 0; id < m_; ++id) {
       const Scalar lo = lo_(id), hi = hi_(id);
@@ -518,8 +555,9 @@ class DualActiveSetSolver {
     act_rhs_.resize(n);
     mult_.resize(n);
     act_id_.resize(static_cast<std::size_t>(n));
-    cx_.resize(mi_);
-    cx_drift_.resize(mi_);
+    cx_.resize(mc_);
+    cx_drift_.resize(mc_);
+    zl_.resize(mc_);
     drift_ = 0;
     cx_stale_ = true;
     q_ = 0;
@@ -628,7 +666,9 @@ class DualActiveSetSolver {
     for (const QpActiveConstraint& a : *warm_) {
       if (q_ >= n_) break;
       Index id = -1;
-      if (a.kind == QpConstraintKind::Inequality && a.index >= 0 && a.index < mi_) id = me_ + a.index;
+      if (a.kind == QpConstraintKind::Inequality && a.index >= 0 && a.index < mc_ &&
+          pos_[static_cast<std::size_t>(a.index)] >= 0)
+        id = me_ + pos_[static_cast<std::size_t>(a.index)];
       if (a.kind == QpConstraintKind::Bound && a.index >= 0 && a.index < nb_) id = me_ + mi_ + a.index;
       if (id < 0 || type_[static_cast<std::size_t>(id)] != kInequality ||
           active_[static_cast<std::size_t>(id)] != 0)
@@ -699,8 +739,8 @@ class DualActiveSetSolver {
         }
       }
       if (cx_stale_) {
-        cx_.noalias() = Ct_.transpose() * x_;
-        cx_drift_.setConstant(drift_);
+        cx_.head(mi_).noalias() = Ct_.leftCols(mi_).transpose() * x_;
+        cx_drift_.head(mi_).setConstant(drift_);
         cx_stale_ = false;
       }
     }
@@ -834,7 +874,7 @@ class DualActiveSetSolver {
         r.y(id) = value;
       } else if (id < me_ + mi_) {
         a.kind = QpConstraintKind::Inequality;
-        a.index = id - me_;
+        a.index = live_[static_cast<std::size_t>(id - me_)];
         r.z(a.index) = value;
       } else {
         a.kind = QpConstraintKind::Bound;
@@ -857,7 +897,8 @@ class DualActiveSetSolver {
       wp_ += w_;
     }
     if (mi_ > 0) {
-      w_.noalias() = Ct_ * r.z;
+      for (Index k = 0; k < mi_; ++k) zl_(k) = r.z(live_[static_cast<std::size_t>(k)]);
+      w_.noalias() = Ct_.leftCols(mi_) * zl_.head(mi_);
       scale = std::max(scale, w_.template lpNorm<Eigen::Infinity>());
       wp_ += w_;
     }
