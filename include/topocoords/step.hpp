@@ -558,7 +558,13 @@ class TopologyStep {
   /// The writhe matrix of a pair task at the last solve() (n_a x n_b), and d vec(T)/dq
   /// ((n_a n_b) x nq).
   const Matrix& writhe(int task) const { return pair_of(task).T; }
-  const Matrix& writhe_jacobian(int task) const { return pair_of(task).JT; }
+  /// Built on demand from the compact Jacobian (allocates on the first call per pair).
+  const Matrix& writhe_jacobian(int task) const {
+    const Pair& p = pair_of(task);
+    p.JT.setZero(p.n1 * p.n2, nq_);
+    for (std::size_t j = 0; j < p.cols.size(); ++j) p.JT.col(p.cols[j]) += p.Jc.col(static_cast<Index>(j));
+    return p.JT;
+  }
   /// The QP of the last solve() (for inspection or for another solver).
   const QpProblem<Scalar>& problem() const noexcept { return problem_; }
 
@@ -587,7 +593,9 @@ class TopologyStep {
     Index n1 = 0, n2 = 0;
     Matrix T, target, predicted;
     Matrix Jc;  // (n1 n2) x (cols_a + cols_b)
-    Matrix JT;  // (n1 n2) x nq
+    std::vector<int> cols;  // column j of Jc is coordinate cols[j] (a's columns, then b's)
+    Vector dqc;             // dq on cols
+    mutable Matrix JT;      // (n1 n2) x nq, only for writhe_jacobian()
     bool has_target = false;
     bool tracked_sum = false;        // a writhe tracking task uses w (never skipped)
     bool needs_sum = false;          // a writhe task or bound uses w and wrow
@@ -596,7 +604,6 @@ class TopologyStep {
     Scalar w = Scalar(0);            // sum of T
     RowVector wrow;                  // dw/dq = 1' J_T (1 x nq)
     Scalar far_bound = Scalar(0);    // gli_far_bound of w when skipped
-    bool c_rows_zero[2] = {false, false};  // its rows of problem_ / fallback_ C are zero
     bool restored = false;                 // put back by the far-pair check this frame
     Scalar box_distance = Scalar(0);
   };
@@ -725,10 +732,13 @@ class TopologyStep {
       p.predicted.setZero(p.n1, p.n2);
       p.Jc.setZero(r, chains_[static_cast<std::size_t>(p.a)].J.cols() +
                           chains_[static_cast<std::size_t>(p.b)].J.cols());
-      p.JT.setZero(r, nq_);
+      const Chain& ca = chains_[static_cast<std::size_t>(p.a)];
+      const Chain& cb = chains_[static_cast<std::size_t>(p.b)];
+      p.cols = ca.columns;
+      p.cols.insert(p.cols.end(), cb.columns.begin(), cb.columns.end());
+      p.dqc.setZero(static_cast<Index>(p.cols.size()));
       p.wrow.setZero(nq_);
       p.predicted_valid = false;
-      p.c_rows_zero[0] = p.c_rows_zero[1] = false;
       if (p.kind == PairKind::Tracking) tracking_rows_ += r;
       if (p.bounded) penetration_rows_ += r;
     }
@@ -751,6 +761,7 @@ class TopologyStep {
     wws_.reserve(maxN, maxN);
     grad_.g.resize(0, 12);
     dq_.setZero(nq_);
+    c_filled_[0] = c_filled_[1] = false;
     shaped_ = true;
   }
 
@@ -764,7 +775,7 @@ class TopologyStep {
     report_.far_writhe_bound = std::max(report_.far_writhe_bound, p.far_bound);
     p.T.setZero();
     p.w = Scalar(0);
-    p.predicted_valid = false;  // Jc, JT, wrow keep finite stale values; no row reads them
+    p.predicted_valid = false;  // Jc and wrow keep finite stale values; no row reads them
   }
   void evaluate_pair(Pair& p, Scalar& pred_err) {
     const Chain& A = chains_[static_cast<std::size_t>(p.a)];
@@ -777,11 +788,11 @@ class TopologyStep {
     p.Jc.setZero();
     detail::accumulate_chain(grad_, 0, A.J, p.Jc, 0);
     detail::accumulate_chain(grad_, 1, B.J, p.Jc, A.J.cols());
-    p.JT.setZero();
-    scatter(p.Jc, 0, A.columns, p.JT);
-    scatter(p.Jc, A.J.cols(), B.columns, p.JT);
     p.w = p.T.sum();
-    if (p.needs_sum) p.wrow.noalias() = p.JT.colwise().sum();
+    if (p.needs_sum) {  // dw/dq = 1' J_T: column sums of Jc, scattered
+      p.wrow.setZero();
+      for (std::size_t j = 0; j < p.cols.size(); ++j) p.wrow(p.cols[j]) += p.Jc.col(static_cast<Index>(j)).sum();
+    }
   }
   void evaluate_writhe_tasks() {
     for (WritheTask& t : writhe_tasks_) {
@@ -821,10 +832,12 @@ class TopologyStep {
     return any;
   }
 
-  static void scatter(const Matrix& Jc, Index col0, const std::vector<int>& columns, Matrix& JT) {
-    for (std::size_t j = 0; j < columns.size(); ++j) {
-      JT.col(columns[j]) += Jc.col(col0 + static_cast<Index>(j));
-    }
+  /// rows [r0, r0 + Jc.rows()) of M (nq columns) = scale * Jc scattered by `cols` (J_T).
+  static void scatter_rows(const Matrix& Jc, const std::vector<int>& cols, Scalar scale, Matrix& M,
+                           Index r0) {
+    auto block = M.middleRows(r0, Jc.rows());
+    block.setZero();
+    for (std::size_t j = 0; j < cols.size(); ++j) block.col(cols[j]) += scale * Jc.col(static_cast<Index>(j));
   }
 
   /// Fills `p` for this frame. relaxed: hard kinematic rows become soft rows of weight
@@ -842,7 +855,10 @@ class TopologyStep {
     p.A.resize(hard, nq_);
     p.b.resize(hard);
     const Index crows = penetration_rows_ + bound_rows_;
-    p.C.resize(crows, nq_);
+    if (p.C.rows() != crows || p.C.cols() != nq_ || !c_filled_[which]) {
+      p.C.setZero(crows, nq_);  // once per shape: free rows keep finite values from here on
+      c_filled_[which] = true;
+    }
     p.l.resize(crows);
     p.u.resize(crows);
     p.lb.resize(nq_);
@@ -855,7 +871,7 @@ class TopologyStep {
       const Index r = pr.n1 * pr.n2;
       if (pr.kind == PairKind::Tracking) {
         const Scalar sw = std::sqrt(pr.weight);
-        p.J.middleRows(gr, r) = sw * pr.JT;
+        scatter_rows(pr.Jc, pr.cols, sw, p.J, gr);
         for (Index j = 0; j < pr.n2; ++j) {
           for (Index i = 0; i < pr.n1; ++i) {
             e_(gr + i + pr.n1 * j) = sw * (pr.T(i, j) - pr.target(i, j));
@@ -864,33 +880,33 @@ class TopologyStep {
         gr += r;
       }
       if (pr.bounded && pr.skipped) {
-        // far-pair rule: the rows are ignored (infinite bounds); C holds zeros there
-        bool& zero = pr.c_rows_zero[which];
-        if (!zero) p.C.middleRows(cr, r).setZero();
-        zero = true;
+        // far-pair rule: free rows (infinite bounds), not read by the solver; C keeps finite
+        // stale values there
         p.l.segment(cr, r).setConstant(-inf);
         p.u.segment(cr, r).setConstant(inf);
         dropped += r;
         cr += r;
       } else if (pr.bounded) {
-        pr.c_rows_zero[which] = false;
-        p.C.middleRows(cr, r) = pr.JT;
         for (Index j = 0; j < pr.n2; ++j) {
           for (Index i = 0; i < pr.n1; ++i) {
-            const Index row = cr + i + pr.n1 * j;
+            const Index k = i + pr.n1 * j, row = cr + k;
             const Scalar t = pr.T(i, j);
             const Scalar bound = std::max(s, std::abs(t));  // the relaxation rule
             bool drop = false;
             if (settings_.drop_inactive_rows && step < inf) {
-              // 1.01: margin for the solver's feasibility tolerance on the trust region.
-              const Scalar reach = p.C.row(row).cwiseAbs().sum() * step * Scalar(1.01);
+              // |(J_T dq)_k| <= |Jc row k|_1 max_step (>= the merged row's 1-norm when chains
+              // share coordinates: conservative); 1.01: margin for the solver's feasibility
+              // tolerance on the trust region.
+              const Scalar reach = pr.Jc.row(k).cwiseAbs().sum() * step * Scalar(1.01);
               drop = std::abs(t) + reach < s;
             }
-            if (drop) {
+            if (drop) {  // a free row: C keeps finite stale values, never read
               p.l(row) = -inf;
               p.u(row) = inf;
               ++dropped;
             } else {
+              p.C.row(row).setZero();
+              for (std::size_t c = 0; c < pr.cols.size(); ++c) p.C(row, pr.cols[c]) += pr.Jc(k, static_cast<Index>(c));
               p.l(row) = -bound - t;
               p.u(row) = bound - t;
             }
@@ -972,7 +988,8 @@ class TopologyStep {
       if (p.skipped) continue;
       // predicted = T + J_T dq, reshaped column-major.
       Eigen::Map<Vector> pred(p.predicted.data(), p.n1 * p.n2);
-      pred.noalias() = p.JT * dq_;
+      for (std::size_t j = 0; j < p.cols.size(); ++j) p.dqc(static_cast<Index>(j)) = dq_(p.cols[j]);
+      pred.noalias() = p.Jc * p.dqc;
       p.predicted += p.T;
       p.predicted_valid = solved;
       for (Index j = 0; j < p.n2; ++j) {
@@ -1039,6 +1056,7 @@ class TopologyStep {
   bool shaped_ = false, warm_ok_ = false, have_prediction_ = false, has_hard_rows_ = false;
   Index tracking_rows_ = 0, penetration_rows_ = 0, hard_rows_ = 0, soft_rows_ = 0, bound_rows_ = 0;
   bool solved_once_ = false;
+  bool c_filled_[2] = {false, false};
   std::vector<WritheTask> writhe_tasks_;
   std::vector<WritheBound> bounds_;
   WritheWorkspace<Scalar> wws_;
