@@ -914,6 +914,11 @@ class DualActiveSetSolver {
       const Scalar slack = std::abs(value - act_rhs_(k));
       if (!(slack <= s.verification_tolerance * std::max(norm_(id) * std::max(Scalar(1), xnorm), std::abs(act_rhs_(k)))))
         return false;
+      // Complementarity |z_k| slack_k against the scale of the stationarity terms: fails when
+      // nearly dependent active rows carry huge cancelling multipliers on an ill-conditioned H
+      // (a fuzz finding: z ~ 1e15, slack 0.06, scale 5e8, cond(H) 1e15 -> NumericalFailure).
+      if (!(std::abs(mult_(k)) * slack <= s.verification_tolerance * scale * std::max(Scalar(1), xnorm)))
+        return false;
     }
     return true;
   }
