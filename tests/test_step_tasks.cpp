@@ -317,3 +317,34 @@ TEST_CASE("step tasks: bad input") {
   CHECK_THROWS(step.set_weight(bound, 1.0));
   CHECK_THROWS(step.set_writhe_target(bound, 1.0));
 }
+
+TEST_CASE("step tasks: determinism (two steps fed the same frames agree bit for bit)") {
+  Chains sc(6, {{0, 0}, {0.05, 0}, {0.6, 0}});
+  auto make = [&](TopologyStep<double>& step) {
+    for (int k = 0; k < 3; ++k) step.add_chain(sc.chains[static_cast<std::size_t>(k)].size());
+    const int w = step.add_writhe_tracking({{0, 1}}, {1.0}, 10.0);
+    step.add_guard_pair(0, 1);
+    step.add_guard_pair(0, 2);
+    step.add_writhe_bound(0, 2, 0.5);
+    step.settings().far_distance = 0.2;
+    return w;
+  };
+  TopologyStep<double> s1(sc.nq()), s2(sc.nq());
+  const int w1 = make(s1), w2 = make(s2);
+  std::mt19937_64 rng(14);
+  VecX q1 = small_q(rng, sc.nq(), 0.05), q2 = q1;
+  for (int f = 0; f < 40; ++f) {
+    sc.fk(q1);
+    for (int k = 0; k < 3; ++k) s1.set_chain(k, sc.points(static_cast<std::size_t>(k)), sc.jac(static_cast<std::size_t>(k)));
+    s1.set_writhe_target(w1, 0.02 * f);
+    q1 += s1.solve(q1);
+    sc.fk(q2);
+    for (int k = 0; k < 3; ++k) s2.set_chain(k, sc.points(static_cast<std::size_t>(k)), sc.jac(static_cast<std::size_t>(k)));
+    s2.set_writhe_target(w2, 0.02 * f);
+    q2 += s2.solve(q2);
+    REQUIRE(s1.report().status == s2.report().status);
+    REQUIRE(s1.report().qp_iterations == s2.report().qp_iterations);
+    REQUIRE(s1.dq() == s2.dq());  // bitwise
+  }
+  CHECK(q1 == q2);
+}
