@@ -90,10 +90,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // Rows with l = -inf and u = +inf constrain nothing and are not read (docs/qp.md).
   bool c_finite = true;
   if (!mismatch) {
-    for (int r = 0; r < mi; ++r) {
-      const bool free_row = p.l(r) == -std::numeric_limits<double>::infinity() &&
-                            p.u(r) == std::numeric_limits<double>::infinity();
-      if (!free_row && !p.C.row(r).allFinite()) c_finite = false;
+    for (int row = 0; row < mi; ++row) {
+      const bool free_row = p.l(row) == -std::numeric_limits<double>::infinity() &&
+                            p.u(row) == std::numeric_limits<double>::infinity();
+      if (!free_row && !p.C.row(row).allFinite()) c_finite = false;
     }
   }
   const bool data_finite = p.H.allFinite() && p.g.allFinite() && p.A.allFinite() &&
