@@ -244,7 +244,7 @@ typename QpProblem<Scalar>::Vector hessian_times(const QpProblem<Scalar>& proble
 ///   complementarity  largest |z_i| * distance of c_i x to the bound that sign of z_i refers to
 ///   scale            max(|Hx|, |g|, |A'y|, |C'z|, |z_bounds|, 1): stationarity / scale is
 ///                    the relative residual
-/// Shapes must be those of a Solved result.
+/// Free rows of C (l = -inf, u = +inf) are skipped. Shapes must be those of a Solved result.
 template <class Scalar>
 struct QpKktResiduals {
   Scalar stationarity = 0;
@@ -281,11 +281,15 @@ QpKktResiduals<Scalar> qp_kkt_residuals(const QpProblem<Scalar>& p, const QpResu
     if (mult > 0 && hi < inf) k.complementarity = max(k.complementarity, mult * abs(value - hi));
   };
   if (p.C.rows() > 0) {
-    const Vector ctz = p.C.transpose() * r.z;
+    // Free rows (l = -inf, u = +inf) are not data: skipped, as the solver skips them.
+    Vector ctz = Vector::Zero(n);
+    for (Eigen::Index i = 0; i < p.C.rows(); ++i) {
+      if (p.l(i) == -inf && p.u(i) == inf) continue;
+      ctz += p.C.row(i).transpose() * r.z(i);
+      row_terms(p.C.row(i).dot(r.x), p.l(i), p.u(i), r.z(i));
+    }
     grad += ctz;
     k.scale = max(k.scale, ctz.template lpNorm<Eigen::Infinity>());
-    const Vector cx = p.C * r.x;
-    for (Eigen::Index i = 0; i < cx.size(); ++i) row_terms(cx(i), p.l(i), p.u(i), r.z(i));
   }
   if (p.has_bounds()) {
     grad += r.z_bounds;

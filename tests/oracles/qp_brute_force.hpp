@@ -278,7 +278,11 @@ RelativeKkt<Scalar> relative_kkt(const topocoords::QpProblem<Scalar>& p, const t
   const double xn = static_cast<double>(r.x.norm());
   double row_scale = 1 + xn;
   for (Index i = 0; i < p.A.rows(); ++i) row_scale = std::max(row_scale, 1 + static_cast<double>(p.A.row(i).norm()) * xn);
-  for (Index i = 0; i < p.C.rows(); ++i) row_scale = std::max(row_scale, 1 + static_cast<double>(p.C.row(i).norm()) * xn);
+  for (Index i = 0; i < p.C.rows(); ++i) {
+    if (std::isinf(static_cast<double>(p.l(i))) && std::isinf(static_cast<double>(p.u(i))) && p.l(i) < 0 && p.u(i) > 0)
+      continue;  // a free row is not data
+    row_scale = std::max(row_scale, 1 + static_cast<double>(p.C.row(i).norm()) * xn);
+  }
   double bound_scale = 1;
   for (Index i = 0; i < p.b.size(); ++i) bound_scale = std::max(bound_scale, 1 + std::abs(static_cast<double>(p.b(i))));
   for (Index i = 0; i < p.l.size(); ++i) {
