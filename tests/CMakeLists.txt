@@ -17,6 +17,11 @@ int main() { __float128 x = 2; x = sqrtq(x); return static_cast<int>(atan2q(x, x
   TOPOCOORDS_HAVE_QUADMATH)
 unset(CMAKE_REQUIRED_LIBRARIES)
 
+# Test executables to build at -O0 whatever the build type (appended after its flags, so -O0
+# wins): the sanitizer preset lists the AutoDiff-heavy tests, which take 2.5x longer to compile
+# at -O1 under ASan than they take to run at -O0; the long numeric sweeps stay at -O1.
+set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_chain;test_gli)")
+
 file(GLOB _tc_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(_src IN LISTS _tc_test_sources)
   get_filename_component(_name "${_src}" NAME_WE)
@@ -24,6 +29,9 @@ foreach(_src IN LISTS _tc_test_sources)
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
                                          topocoords_catch_main)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  if(_name IN_LIST TOPOCOORDS_O0_TESTS)
+    target_compile_options(${_name} PRIVATE -O0)
+  endif()
   if(TOPOCOORDS_HAVE_QUADMATH)
     target_compile_definitions(${_name} PRIVATE TOPOCOORDS_TEST_HAVE_QUADMATH=1)
     target_link_libraries(${_name} PRIVATE quadmath)

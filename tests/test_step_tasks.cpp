@@ -257,7 +257,7 @@ TEST_CASE("step tasks: no allocation after warm-up with writhe tasks, bounds and
   const int w = step.add_writhe_tracking({{0, 1}}, {1.0});
   step.add_writhe_bound(0, 2, 0.5);
   step.add_guard_pair(0, 2);
-  const int bundle = step.add_bundle_tracking(2, {0, 1});
+  const int bundle = step.add_bundle_tracking(1, {2});
   step.settings().far_distance = 0.2;
   std::mt19937_64 rng(13);
   std::vector<VecX> qs;
@@ -347,4 +347,35 @@ TEST_CASE("step tasks: determinism (two steps fed the same frames agree bit for 
     REQUIRE(s1.dq() == s2.dq());  // bitwise
   }
   CHECK(q1 == q2);
+}
+
+TEST_CASE("step tasks: one writhe matrix per pair of chains, whatever the order tasks are added") {
+  Chains sc(5, {{0, 0}, {0.05, 0}});
+  const VecX q = VecX::Constant(sc.nq(), 0.01);
+  sc.fk(q);
+  VecX dq[2];
+  Eigen::Index rows[2];
+  for (int order = 0; order < 2; ++order) {
+    TopologyStep<double> step(sc.nq());
+    const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+    int w = -1, g = -1;
+    if (order == 0) {
+      g = step.add_guard_pair(a, b);
+      w = step.add_writhe_tracking({{a, b}}, {1.0}, 10.0);
+    } else {
+      w = step.add_writhe_tracking({{b, a}}, {1.0}, 10.0);  // the other order: w is symmetric
+      g = step.add_guard_pair(a, b);                          // reuses the pair (b, a)
+    }
+    step.add_writhe_bound(a, b, 0.5);
+    step.set_chain(a, sc.points(0), sc.jac(0));
+    step.set_chain(b, sc.points(1), sc.jac(1));
+    step.set_writhe_target(w, 0.4);
+    dq[order] = step.solve(q);
+    REQUIRE(step.report().status == StepStatus::Solved);
+    rows[order] = step.problem().C.rows();
+    CHECK(rows[order] == 5 * 5 + 1);  // one pair's penetration rows and the bound, not two
+    CHECK_THROWS(step.set_weight(g, 1.0));   // a guard has no weight ...
+    CHECK_THROWS(step.set_target(g, MatX::Zero(5, 5)));  // ... and no target
+  }
+  CHECK((dq[0] - dq[1]).cwiseAbs().maxCoeff() <= 1e-12);
 }

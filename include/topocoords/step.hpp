@@ -273,13 +273,15 @@ class TopologyStep {
   int add_pair_tracking(int a, int b, Scalar weight = Scalar(1), bool bounded = true) {
     return add_pair(a, b, PairKind::Tracking, weight, bounded);
   }
-  /// Only the penetration rows of the pair (e.g. an arm against the torso).
+  /// Only the penetration rows of the pair (e.g. an arm against the torso). Chains that already
+  /// form a pair (a tracked pair, or one a writhe task or bound uses) share its writhe matrix:
+  /// the guard then bounds that pair, and writhe(task) is its matrix in that pair's order.
   int add_guard_pair(int a, int b) { return add_pair(a, b, PairKind::Guard, Scalar(0), true); }
 
   /// The target writhe matrix of a tracking task, n_a x n_b (does not allocate after the first).
   template <class D>
   void set_target(int task, const Eigen::MatrixBase<D>& target) {
-    if (!check_pair_task(task)) return;
+    if (!check_tracking_task(task)) return;
     Pair& p = pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
     const bool shape = target.rows() == p.n1 && target.cols() == p.n2;
     p.has_target = shape;
@@ -290,7 +292,7 @@ class TopologyStep {
   /// The target as topology coordinates: T_d = desired_writhe_matrix(n_a, n_b, target), eq. (4).
   /// Allocates (desired_writhe_matrix returns a new matrix).
   void set_target(int task, const TopologyCoordinates<Scalar>& target) {
-    if (!check_pair_task(task)) return;
+    if (!check_tracking_task(task)) return;
     const Pair& p = pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
     set_target(task, desired_writhe_matrix<Scalar>(p.n1, p.n2, target));
   }
@@ -395,8 +397,8 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "set_weight: weight must be >= 0");
     if (!ok) return;
     Task& t = tasks_[static_cast<std::size_t>(task)];
-    const bool weighted = t.kind != TaskKind::Bound;
-    TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound has no weight");
+    const bool weighted = t.kind != TaskKind::Bound && !t.guard;
+    TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound or a guard pair has no weight");
     if (!weighted) return;
     if (t.kind == TaskKind::Pair) {
       pairs_[static_cast<std::size_t>(t.index)].weight = weight;
@@ -574,6 +576,7 @@ class TopologyStep {
   struct Task {
     TaskKind kind;
     int index;
+    bool guard = false;  // a guard pair's task: no target, no weight (the pair may be shared)
   };
   struct Chain {
     Index N = 0;
@@ -676,6 +679,12 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "TopologyStep: not a pair task");
     return ok;
   }
+  bool check_tracking_task(int t) const {
+    if (!check_pair_task(t)) return false;
+    const bool ok = !tasks_[static_cast<std::size_t>(t)].guard;
+    TOPOCOORDS_ENSURE(ok, "TopologyStep: a guard pair has no target");
+    return ok;
+  }
   const Pair& pair_of(int task) const {
     static const Pair empty;
     if (!check_pair_task(task)) return empty;
@@ -686,6 +695,23 @@ class TopologyStep {
     const bool ok = check_chain_index(a) && check_chain_index(b) && a != b && weight >= Scalar(0);
     TOPOCOORDS_ENSURE(ok, "add_pair: two different chains and a weight >= 0");
     if (!ok) return -1;
+    // One writhe matrix per pair of chains: a guard on chains that already form a pair (either
+    // order) bounds that pair; a tracking task upgrades an untracked pair of the same order.
+    for (std::size_t k = 0; k < pairs_.size(); ++k) {
+      Pair& q = pairs_[k];
+      const bool same = q.a == a && q.b == b, swapped = q.a == b && q.b == a;
+      const bool reuse = kind == PairKind::Guard ? (same || swapped)
+                                                 : (same && q.kind != PairKind::Tracking);
+      if (!reuse) continue;
+      if (kind == PairKind::Tracking) {
+        q.kind = PairKind::Tracking;
+        q.weight = weight;
+      }
+      q.bounded = q.bounded || bounded;
+      tasks_.push_back(Task{TaskKind::Pair, static_cast<int>(k), kind == PairKind::Guard});
+      invalidate();
+      return static_cast<int>(tasks_.size()) - 1;
+    }
     Pair p;
     p.a = a;
     p.b = b;
@@ -695,7 +721,7 @@ class TopologyStep {
     p.n1 = chains_[static_cast<std::size_t>(a)].N - 1;
     p.n2 = chains_[static_cast<std::size_t>(b)].N - 1;
     pairs_.push_back(std::move(p));
-    tasks_.push_back(Task{TaskKind::Pair, static_cast<int>(pairs_.size()) - 1});
+    tasks_.push_back(Task{TaskKind::Pair, static_cast<int>(pairs_.size()) - 1, kind == PairKind::Guard});
     invalidate();
     return static_cast<int>(tasks_.size()) - 1;
   }
