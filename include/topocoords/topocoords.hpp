@@ -12,6 +12,7 @@
 //   chain.hpp        kinematic trees: forward kinematics, point and centre-of-mass Jacobians
 //   step.hpp         TopologyStep: one frame of eq. (9) through any QP solver
 //   interpolate.hpp  keyframe interpolation in topology space
+//   loops.hpp        LoopSequence: a chain through a sequence of loops (eq. 10)
 #pragma once
 
 #include "topocoords/version.hpp"
@@ -27,3 +28,4 @@
 #include "topocoords/chain.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/loops.hpp"
