@@ -9,6 +9,12 @@
 //                                     pair targets are the interpolated coordinates, with a
 //                                     soft pull towards the final keyframe's joint vector that
 //                                     grows over the segment; the last frame reaches that pose.
+//   track_keyframes(...)              a whole keyframe sequence: track_keyframe_segment for
+//                                     each consecutive pair, with optional settling steps at the
+//                                     end of each segment (so the final snap jumps no gap),
+//                                     optional keyframe writhe matrices (targets that are the
+//                                     keyframes' own T at both ends of a segment), a per-frame
+//                                     callback; one SegmentResult per segment.
 //
 // The keyframes' coordinates come from the caller's kinematics: topology_coordinates(T) of the
 // writhe matrix of each controlled pair at the keyframe's q (the step's writhe(task) after a
@@ -18,9 +24,11 @@
 #include <Eigen/Core>
 
 #include <cmath>
+#include <cstddef>
 #include <vector>
 
 #include "topocoords/coordinates.hpp"
+#include "topocoords/desired.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/step.hpp"
 
@@ -51,15 +59,92 @@ Eigen::Matrix<typename D0::Scalar, Eigen::Dynamic, 1> interpolate_joints(
   return ((S(1) - t) * q0 + t * q1).eval();
 }
 
-/// What track_keyframe_segment did.
+/// What track_keyframe_segment (or one segment of track_keyframes) did.
 template <class Scalar>
 struct SegmentResult {
   Eigen::Matrix<Scalar, Eigen::Dynamic, 1> q;  ///< the final configuration (= q_end on success)
-  int frames = 0;                              ///< steps taken
+  int frames = 0;                              ///< steps taken (interpolation + settling)
   int failed_steps = 0;                        ///< steps whose status was not Solved
   Scalar max_pose_gap = Scalar(0);             ///< |q - q_end|_inf before the final snap
   bool ok = false;                             ///< every step ran (no InvalidInput)
+  int settle_frames = 0;                       ///< of `frames`, the settling steps at t = 1
 };
+
+namespace detail {
+
+/// The segment loop shared by track_keyframe_segment and track_keyframes: `frames` steps at
+/// t = f / frames, then up to `settle_frames` steps at t = 1 until |q - q_end|_inf <=
+/// settle_tolerance; on_step(frame, q) after each step (frame 1-based, q after the step).
+template <class Scalar, class Solver, class Load, class OnStep>
+SegmentResult<Scalar> track_segment(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<TopologyCoordinates<Scalar>>& from,
+    const std::vector<TopologyCoordinates<Scalar>>& to,
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start,
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load& load, int pose_task,
+    Scalar pose_weight, int settle_frames, Scalar settle_tolerance, OnStep& on_step,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* from_T = nullptr,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* to_T = nullptr) {
+  SegmentResult<Scalar> res;
+  res.q = q_start;
+  const Eigen::Index nq = step.num_coordinates();
+  const bool ok = tasks.size() == from.size() && tasks.size() == to.size() &&
+                  q_start.size() == nq && q_end.size() == nq && frames >= 1 && settle_frames >= 0;
+  TOPOCOORDS_ENSURE(ok, "track_keyframe_segment: sizes of tasks, from, to, q must agree");
+  if (!ok) return res;
+  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  using Index = Eigen::Index;
+  const Matrix I = Matrix::Identity(nq, nq);
+  // The keyframes' residuals against eq. (4)'s matrices of their own coordinates.
+  std::vector<Matrix> residual_from, residual_to;
+  if (from_T != nullptr) {
+    for (std::size_t k = 0; k < tasks.size(); ++k) {
+      const Index n1 = (*from_T)[k].rows(), n2 = (*from_T)[k].cols();
+      residual_from.push_back((*from_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, from[k]));
+      residual_to.push_back((*to_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, to[k]));
+    }
+  }
+  res.ok = true;
+  for (int f = 1; f <= frames + settle_frames; ++f) {
+    const bool settling = f > frames;
+    if (settling && (res.q - q_end).cwiseAbs().maxCoeff() <= settle_tolerance) break;
+    const Scalar t = settling ? Scalar(1) : static_cast<Scalar>(f) / static_cast<Scalar>(frames);
+    load(res.q);
+    for (std::size_t k = 0; k < tasks.size(); ++k) {
+      const TopologyCoordinates<Scalar> c = interpolate_coordinates(from[k], to[k], t);
+      if (from_T != nullptr) {
+        // Eq. (4)'s matrix of the interpolated coordinates, corrected by the keyframes' own
+        // residuals: exactly T(q_start) at t = 0 and T(q_end) at t = 1.
+        Matrix target = desired_writhe_matrix<Scalar>(residual_from[k].rows(),
+                                                      residual_from[k].cols(), c);
+        target += (Scalar(1) - t) * residual_from[k] + t * residual_to[k];
+        step.set_target(tasks[k], target);
+      } else {
+        step.set_target(tasks[k], c);
+      }
+    }
+    if (pose_task >= 0) {
+      step.set_weight(pose_task, pose_weight * t * t);
+      step.set_kinematic_rows(pose_task, I, q_end - res.q);
+    }
+    const auto& dq = step.solve(res.q);
+    ++res.frames;
+    if (settling) ++res.settle_frames;
+    const StepStatus st = step.report().status;
+    if (st == StepStatus::InvalidInput) {
+      res.ok = false;
+      return res;
+    }
+    if (st != StepStatus::Solved) ++res.failed_steps;
+    res.q += dq;
+    on_step(res.frames, res.q);
+  }
+  res.max_pose_gap = (res.q - q_end).cwiseAbs().maxCoeff();
+  res.q = q_end;
+  return res;
+}
+
+}  // namespace detail
 
 /// One segment from configuration q (at keyframe coordinates `from[k]` for pair task
 /// `tasks[k]`) to the keyframe (coordinates `to[k]`, joint vector q_end), in `frames` steps.
@@ -79,39 +164,97 @@ SegmentResult<Scalar> track_keyframe_segment(
     const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start,
     const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load&& load,
     int pose_task = -1, Scalar pose_weight = Scalar(100)) {
-  SegmentResult<Scalar> res;
-  res.q = q_start;
-  const Eigen::Index nq = step.num_coordinates();
-  const bool ok = tasks.size() == from.size() && tasks.size() == to.size() &&
-                  q_start.size() == nq && q_end.size() == nq && frames >= 1;
-  TOPOCOORDS_ENSURE(ok, "track_keyframe_segment: sizes of tasks, from, to, q must agree");
-  if (!ok) return res;
-  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
-  const Matrix I = Matrix::Identity(nq, nq);
-  res.ok = true;
-  for (int f = 1; f <= frames; ++f) {
-    const Scalar t = static_cast<Scalar>(f) / static_cast<Scalar>(frames);
-    load(res.q);
-    for (std::size_t k = 0; k < tasks.size(); ++k) {
-      step.set_target(tasks[k], interpolate_coordinates(from[k], to[k], t));
+  auto no_op = [](int, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>&) {};
+  return detail::track_segment(step, tasks, from, to, q_start, q_end, frames, load, pose_task,
+                               pose_weight, 0, Scalar(0), no_op);
+}
+
+/// Options of track_keyframes.
+template <class Scalar>
+struct KeyframeTrackingOptions {
+  int frames = 50;                    ///< interpolation steps per segment (>= 1)
+  int pose_task = -1;                 ///< soft kinematic task of nq rows pulling to the keyframe, or -1
+  Scalar pose_weight = Scalar(100);   ///< its weight at t = 1 (pose_weight t^2 along the segment)
+  /// Extra steps at t = 1 (targets and pose pull of the keyframe) after each segment's `frames`,
+  /// taken while |q - q_end|_inf > settle_tolerance: the steps, which respect every bound, close
+  /// the gap that the final snap would otherwise jump (0: none, as track_keyframe_segment).
+  int settle_frames = 0;
+  Scalar settle_tolerance = Scalar(1e-3);
+  /// Optional: keyframe_matrices[k][j], the writhe matrix of pair task tasks[j] at keyframe k
+  /// (n_a x n_b; empty: not used). When given, the target of frame t of segment k is
+  ///   desired(c(t)) + (1 - t) (T_k - desired(c_k)) + t (T_{k+1} - desired(c_{k+1})),
+  /// desired = desired_writhe_matrix (eq. (4)), c(t) = interpolate_coordinates: the
+  /// coordinates' interpolation plus the keyframes' own residuals, so that the target is the
+  /// keyframe's actual T at both ends and q_end is a fixed point of the settling steps (the
+  /// plain eq. (4) target of c_{k+1} generally differs from T(q_end), and the pose pull and the
+  /// tracking then settle at a compromise). Allocates per frame (desired_writhe_matrix).
+  std::vector<std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>> keyframe_matrices;
+};
+
+/// A keyframe sequence: K >= 2 joint vectors `keyframes` (nq each) and their coordinates,
+/// `coordinates[k][j]` the topology coordinates of pair task tasks[j] at keyframes[k] (the
+/// caller computes them from its kinematics, e.g. topology_coordinates(writhe_matrix(...))).
+/// Segment k (0 .. K-2) runs track_keyframe_segment from keyframe k to keyframe k + 1 with
+/// options.frames steps (plus settling steps, see KeyframeTrackingOptions), starting at
+/// keyframes[0] and, for every later segment, at keyframes[k] exactly (the previous segment's
+/// snap). on_frame(k, f, q) is called after every step: segment k, frame f (1-based within the
+/// segment), q after the step (before the snap of the segment's last frame). Returns one
+/// SegmentResult per segment run; it stops after a segment whose ok is false (InvalidInput),
+/// so fewer than K - 1 results mean the sequence was cut short. Sizes that do not agree fail
+/// TOPOCOORDS_ENSURE and return no result.
+template <class Scalar, class Solver, class Load, class OnFrame>
+std::vector<SegmentResult<Scalar>> track_keyframes(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
+    const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
+    const KeyframeTrackingOptions<Scalar>& options, OnFrame&& on_frame) {
+  std::vector<SegmentResult<Scalar>> results;
+  bool ok = keyframes.size() >= 2 && coordinates.size() == keyframes.size() &&
+            options.frames >= 1 && options.settle_frames >= 0;
+  for (const auto& c : coordinates) ok = ok && c.size() == tasks.size();
+  for (const auto& q : keyframes) ok = ok && q.size() == step.num_coordinates();
+  const auto& KM = options.keyframe_matrices;
+  const bool use_matrices = !KM.empty();
+  if (use_matrices) {
+    ok = ok && KM.size() == keyframes.size();
+    for (std::size_t k = 0; ok && k < KM.size(); ++k) {
+      ok = KM[k].size() == tasks.size();
+      for (std::size_t j = 0; ok && j < tasks.size(); ++j) {
+        ok = KM[k][j].rows() == KM[0][j].rows() && KM[k][j].cols() == KM[0][j].cols() &&
+             KM[k][j].size() > 0;
+      }
     }
-    if (pose_task >= 0) {
-      step.set_weight(pose_task, pose_weight * t * t);
-      step.set_kinematic_rows(pose_task, I, q_end - res.q);
-    }
-    const auto& dq = step.solve(res.q);
-    ++res.frames;
-    const StepStatus st = step.report().status;
-    if (st == StepStatus::InvalidInput) {
-      res.ok = false;
-      return res;
-    }
-    if (st != StepStatus::Solved) ++res.failed_steps;
-    res.q += dq;
   }
-  res.max_pose_gap = (res.q - q_end).cwiseAbs().maxCoeff();
-  res.q = q_end;
-  return res;
+  TOPOCOORDS_ENSURE(ok, "track_keyframes: >= 2 keyframes of nq entries, one coordinate (and, if "
+                        "given, one writhe matrix of equal shape) per task and keyframe, "
+                        "frames >= 1, settle_frames >= 0");
+  if (!ok) return results;
+  results.reserve(keyframes.size() - 1);
+  for (std::size_t k = 0; k + 1 < keyframes.size(); ++k) {
+    const int segment = static_cast<int>(k);
+    auto on_step = [&on_frame, segment](int f, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q) {
+      on_frame(segment, f, q);
+    };
+    results.push_back(detail::track_segment(step, tasks, coordinates[k], coordinates[k + 1],
+                                            keyframes[k], keyframes[k + 1], options.frames, load,
+                                            options.pose_task, options.pose_weight,
+                                            options.settle_frames, options.settle_tolerance,
+                                            on_step, use_matrices ? &KM[k] : nullptr,
+                                            use_matrices ? &KM[k + 1] : nullptr));
+    if (!results.back().ok) break;
+  }
+  return results;
+}
+
+/// track_keyframes without a per-frame callback.
+template <class Scalar, class Solver, class Load>
+std::vector<SegmentResult<Scalar>> track_keyframes(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
+    const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
+    const KeyframeTrackingOptions<Scalar>& options = KeyframeTrackingOptions<Scalar>()) {
+  return track_keyframes(step, tasks, keyframes, coordinates, load, options,
+                         [](int, int, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>&) {});
 }
 
 }  // namespace topocoords
