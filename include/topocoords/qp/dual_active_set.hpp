@@ -195,12 +195,11 @@ class DualActiveSetSolver {
   static bool within_range(const Eigen::DenseBase<Derived>& m) {
     using std::sqrt;
     const Scalar limit = sqrt(std::numeric_limits<Scalar>::max());
-    for (Index j = 0; j < m.cols(); ++j)
-      for (Index i = 0; i < m.rows(); ++i) {
-        const Scalar v = m(i, j);
-        if (!(v <= limit && v >= -limit)) return false;
-      }
-    return true;
+    // max of |v| and the limit comparison: a NaN entry compares false (max propagates it
+    // through the reduction's comparisons only unreliably, so test it explicitly).
+    if (m.size() == 0) return true;
+    const Scalar largest = m.derived().array().abs().maxCoeff();
+    return largest <= limit && !m.derived().hasNaN();
   }
 
   // Vectorised: x * 0 is NaN exactly when x is NaN or infinite.
