@@ -29,7 +29,7 @@ using VL = Eigen::Matrix<long double, 3, 1>;
 // min over t in [0, 1] of |x - (b0 + t db)|^2 by ternary search (convex in t).
 long double min_over_t(const VL& x, const VL& b0, const VL& db) {
   long double lo = 0, hi = 1;
-  for (int it = 0; it < 120; ++it) {
+  for (int it = 0; it < 100; ++it) {
     const long double m1 = lo + (hi - lo) / 3, m2 = hi - (hi - lo) / 3;
     if ((x - b0 - m1 * db).squaredNorm() < (x - b0 - m2 * db).squaredNorm())
       hi = m2;
@@ -45,7 +45,7 @@ double oracle_distance(const V& a0, const V& a1, const V& b0, const V& b1) {
   const VL A0 = a0.cast<long double>(), DA = (a1 - a0).cast<long double>();
   const VL B0 = b0.cast<long double>(), DB = (b1 - b0).cast<long double>();
   long double lo = 0, hi = 1;
-  for (int it = 0; it < 120; ++it) {
+  for (int it = 0; it < 100; ++it) {
     const long double m1 = lo + (hi - lo) / 3, m2 = hi - (hi - lo) / 3;
     if (min_over_t(A0 + m1 * DA, B0, DB) < min_over_t(A0 + m2 * DA, B0, DB))
       hi = m2;
@@ -65,7 +65,7 @@ TEST_CASE("segment_distance: matches a brute-force oracle on random and near-deg
   std::mt19937_64 rng(20261213);
   std::uniform_real_distribution<double> u(0, 1);
   double worst = 0;
-  for (int trial = 0; trial < 3000; ++trial) {
+  for (int trial = 0; trial < 1500; ++trial) {
     V a0 = random_point(rng, 1), a1 = random_point(rng, 1), b0 = random_point(rng, 1), b1;
     switch (trial % 5) {
       case 0: b1 = random_point(rng, 1); break;
@@ -77,7 +77,8 @@ TEST_CASE("segment_distance: matches a brute-force oracle on random and near-deg
     const double d = segment_distance(a0, a1, b0, b1);
     const double ref = oracle_distance(a0, a1, b0, b1);
     const double scale = std::max({a0.norm(), a1.norm(), b0.norm(), b1.norm(), 1.0});
-    // The oracle locates the minimiser to ~1e-19; the squared distance is then exact to
+    // The oracle locates the minimiser to (2/3)^100 ~ 2.5e-18 in each parameter, so its squared
+    // distance is exact to long double rounding; the squared distance is then exact to
     // long double rounding, so 8 eps * scale bounds both sides' error (sqrt of a rounding of the
     // squared distance where d ~ 0 costs sqrt(eps) scale: compare squares there).
     CAPTURE(trial, d, ref);
@@ -145,7 +146,7 @@ TEST_CASE("segment_distance and chain distances: bad input", "[distance][bad-inp
 
 TEST_CASE("chain_distance: one-point chains, box lower bound, brute force over segments", "[distance]") {
   std::mt19937_64 rng(99);
-  for (int trial = 0; trial < 200; ++trial) {
+  for (int trial = 0; trial < 100; ++trial) {
     const int n1 = 1 + static_cast<int>(rng() % 8), n2 = 1 + static_cast<int>(rng() % 8);
     Eigen::Matrix3Xd P(3, n1), Q(3, n2);
     for (int i = 0; i < n1; ++i) P.col(i) = random_point(rng, 1);

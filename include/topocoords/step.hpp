@@ -311,6 +311,7 @@ class TopologyStep {
                           "coefficient each, weight >= 0");
     if (!ok) return -1;
     WritheTask w;
+    w.terms.reserve(pairs.size());
     for (std::size_t k = 0; k < pairs.size(); ++k) {
       const int pr = writhe_pair(pairs[k].first, pairs[k].second);
       pairs_[static_cast<std::size_t>(pr)].tracked_sum = true;
@@ -359,6 +360,7 @@ class TopologyStep {
     if (!ok) return -1;
     const Scalar M = static_cast<Scalar>(bundle.size());
     std::vector<std::pair<int, int>> pairs;
+    pairs.reserve(bundle.size());
     for (int b : bundle) pairs.emplace_back(c, b);
     const int mean = add_writhe_tracking(pairs, std::vector<Scalar>(bundle.size(), Scalar(1) / M), weight);
     for (std::size_t m = 0; m < bundle.size(); ++m) {
