@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "topocoords/qp.hpp"
+#include "topocoords/qp/dual_active_set.hpp"
 
 namespace {
 

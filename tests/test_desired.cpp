@@ -150,7 +150,7 @@ TEST_CASE("desired: the line splat keeps the mass, puts the mean at the midpoint
     const Vector2d Q =
         rep % 17 == 0 ? P : Vector2d(U(rng) * double(n1 - 1), U(rng) * double(n2 - 1));
     MatrixXd out = MatrixXd::Zero(n1, n2);
-    pl::line_splat(out, P, Q, 2.5);
+    topocoords::detail::desired_line::line_splat(out, P, Q, 2.5);
     CAPTURE(rep, n1, n2, P.transpose(), Q.transpose());
     CHECK(out.sum() == Approx(2.5).epsilon(1e-14));
     CHECK((out.array() >= 0).all());
@@ -163,12 +163,12 @@ TEST_CASE("desired: the line splat keeps the mass, puts the mean at the midpoint
     const Vector2d Qm = (Q + Vector2d(1e-9, -1e-9))
                             .cwiseMax(0.0)
                             .cwiseMin(Vector2d(double(n1 - 1), double(n2 - 1)));
-    pl::line_splat(moved, P, Qm, 2.5);
+    topocoords::detail::desired_line::line_splat(moved, P, Qm, 2.5);
     CHECK((moved - out).cwiseAbs().maxCoeff() <= 1e-8);
   }
   // A column through the middle of every row is one unit per interior row, half at the ends.
   MatrixXd col = MatrixXd::Zero(5, 3);
-  pl::line_splat(col, Vector2d(0, 1), Vector2d(4, 1), 4.0);
+  topocoords::detail::desired_line::line_splat(col, Vector2d(0, 1), Vector2d(4, 1), 4.0);
   CHECK(col.col(1).isApprox(Eigen::Vector<double, 5>(0.5, 1, 1, 1, 0.5)));
   CHECK(col.col(0).isZero(0));
 }
@@ -444,8 +444,8 @@ TEST_CASE("desired: unreachable targets give the closest reachable matrix, never
     target.control_density = n1 >= 2 && n2 >= 2;
     pl::PlacementSettings<double> one;
     one.max_evaluations = 1;
-    const auto start = pl::place_line(n1, n2, target, one);
-    const auto full = pl::place_line(n1, n2, target);
+    const auto start = topocoords::detail::desired_line::place_line(n1, n2, target, one);
+    const auto full = topocoords::detail::desired_line::place_line(n1, n2, target);
     CHECK(full.merit <= start.merit);
     CHECK(T == scale_writhe(full.matrix, G.writhe));
     // The centre is exact (clamped to the matrix); only the density may be out of reach.

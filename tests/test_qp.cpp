@@ -67,6 +67,7 @@ void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); 
 
 #include "oracles/qp_brute_force.hpp"
 #include "topocoords/qp.hpp"
+#include "topocoords/qp/dual_active_set.hpp"
 
 using topocoords::DualActiveSetSolver;
 using topocoords::QpActiveConstraint;

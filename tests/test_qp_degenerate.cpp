@@ -13,6 +13,7 @@
 
 #include "oracles/qp_brute_force.hpp"
 #include "topocoords/qp.hpp"
+#include "topocoords/qp/dual_active_set.hpp"
 
 using topocoords::DualActiveSetSolver;
 using topocoords::QpConstraintKind;

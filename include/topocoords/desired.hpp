@@ -4,7 +4,7 @@
 // scaling S. Matrices are n1 x n2, rows chain 1's segments, columns chain 2's; coordinates and
 // their conventions are those of coordinates.hpp.
 //
-// R and Tr resample by mass-conserving bilinear splatting (detail/resample.hpp) and iterate until
+// R and Tr resample by mass-conserving bilinear splatting (detail/placement.hpp) and iterate until
 // the measured coordinates reach the target (density within 0.01 rad, centre within 0.05
 // segments, and far inside that where reachable); outside the reachable region they return the
 // closest reachable matrix. Writhe is kept to rounding by R and Tr, set to rounding by S.
@@ -24,70 +24,12 @@
 #include <Eigen/Core>
 
 #include "topocoords/coordinates.hpp"
-#include "topocoords/detail/resample.hpp"
+#include "topocoords/detail/desired_line.hpp"
+#include "topocoords/detail/numeric.hpp"
+#include "topocoords/detail/placement.hpp"
 #include "topocoords/ensure.hpp"
 
 namespace topocoords {
-
-namespace detail {
-namespace placement {
-
-template <class Scalar>
-inline bool all_finite(const MatrixX<Scalar>& M) {
-  const Scalar highest = std::numeric_limits<Scalar>::max();
-  for (Eigen::Index j = 0; j < M.cols(); ++j)
-    for (Eigen::Index i = 0; i < M.rows(); ++i) {
-      using std::abs;
-      if (!(abs(M(i, j)) <= highest)) return false;
-    }
-  return true;
-}
-
-template <class Scalar>
-inline bool is_finite(Scalar x) {
-  using std::abs;
-  return abs(x) <= std::numeric_limits<Scalar>::max();
-}
-
-template <class Scalar>
-inline MatrixX<Scalar> nan_matrix(Eigen::Index n1, Eigen::Index n2) {
-  return MatrixX<Scalar>::Constant(n1, n2, std::numeric_limits<Scalar>::quiet_NaN());
-}
-
-/// M scaled by the power of two 2^-e that brings max|M| into [1, 2) (exact), and e; R and Tr
-/// work on it so that they are scale-invariant and subnormal entries keep their digits.
-template <class Scalar>
-inline MatrixX<Scalar> normalised(const MatrixX<Scalar>& M, int& e) {
-  using std::abs;
-  Scalar m(0);
-  for (Eigen::Index j = 0; j < M.cols(); ++j)
-    for (Eigen::Index i = 0; i < M.rows(); ++i) m = std::max(m, abs(M(i, j)));
-  e = m > Scalar(0) ? std::ilogb(m) : 0;
-  MatrixX<Scalar> out(M.rows(), M.cols());
-  for (Eigen::Index j = 0; j < M.cols(); ++j)
-    for (Eigen::Index i = 0; i < M.rows(); ++i) out(i, j) = std::ldexp(M(i, j), -e);
-  return out;
-}
-
-template <class Scalar>
-inline MatrixX<Scalar> denormalised(MatrixX<Scalar> M, int e) {
-  for (Eigen::Index j = 0; j < M.cols(); ++j)
-    for (Eigen::Index i = 0; i < M.rows(); ++i) M(i, j) = std::ldexp(M(i, j), e);
-  return M;
-}
-
-/// Whether the density of M can be controlled: both sizes >= 2 and a covariance that is not
-/// isotropic (otherwise the density is undefined and only the centre is placed).
-template <class Scalar>
-inline bool density_defined(const MatrixX<Scalar>& M) {
-  if (M.rows() < 2 || M.cols() < 2) return false;
-  const coords::WeightMoments<Scalar> m = coords::weight_moments(M);
-  if (!m.finite || m.zero) return false;
-  return !coords::density_terms(m, M.rows(), M.cols()).isotropic;
-}
-
-}  // namespace placement
-}  // namespace detail
 
 /// The paper's base matrix I, n1 x n2 (section 3.1): 1/n1 down the middle column (the
 /// (n2+1)/2-th, 1-based) if n2 is odd, 1/(2 n1) down the two middle columns if n2 is even —
@@ -123,7 +65,7 @@ Eigen::Matrix<typename Derived::Scalar, Eigen::Dynamic, Eigen::Dynamic> rotate_d
     const Eigen::MatrixBase<Derived>& M, typename Derived::Scalar phi) {
   using Scalar = typename Derived::Scalar;
   detail::placement::MatrixX<Scalar> src = M;  // not const: returned (moved) as is
-  if (!detail::placement::all_finite(src) || !detail::placement::is_finite(phi))
+  if (!detail::all_finite(src) || !detail::is_finite(phi))
     return detail::placement::nan_matrix<Scalar>(src.rows(), src.cols());
   if (src.size() == 0) return src;
   int e = 0;
@@ -151,8 +93,8 @@ Eigen::Matrix<typename Derived::Scalar, Eigen::Dynamic, Eigen::Dynamic> translat
     const Eigen::MatrixBase<Derived>& M, const Eigen::Matrix<typename Derived::Scalar, 2, 1>& c) {
   using Scalar = typename Derived::Scalar;
   detail::placement::MatrixX<Scalar> src = M;  // not const: returned (moved) as is
-  if (!detail::placement::all_finite(src) || !detail::placement::is_finite(c(0)) ||
-      !detail::placement::is_finite(c(1)))
+  if (!detail::all_finite(src) || !detail::is_finite(c(0)) ||
+      !detail::is_finite(c(1)))
     return detail::placement::nan_matrix<Scalar>(src.rows(), src.cols());
   if (src.size() == 0) return src;
   int e = 0;
@@ -177,17 +119,17 @@ Eigen::Matrix<typename Derived::Scalar, Eigen::Dynamic, Eigen::Dynamic> scale_wr
     const Eigen::MatrixBase<Derived>& M, typename Derived::Scalar w) {
   using Scalar = typename Derived::Scalar;
   detail::placement::MatrixX<Scalar> src = M;  // not const: returned (moved) as is
-  if (!detail::placement::all_finite(src) || !detail::placement::is_finite(w))
+  if (!detail::all_finite(src) || !detail::is_finite(w))
     return detail::placement::nan_matrix<Scalar>(src.rows(), src.cols());
   if (w == Scalar(0)) return detail::placement::MatrixX<Scalar>::Zero(src.rows(), src.cols());
   using std::abs;
-  const Scalar current = detail::placement::entry_sum(src);
+  const Scalar current = detail::entry_sum(src);
   const Scalar abs_sum =
-      detail::placement::entry_sum(detail::placement::MatrixX<Scalar>(src.cwiseAbs()));
+      detail::entry_sum(detail::placement::MatrixX<Scalar>(src.cwiseAbs()));
   const Scalar noise =
       Scalar(4) * Scalar(src.size()) * std::numeric_limits<Scalar>::epsilon() * abs_sum;
   const Scalar factor = w / current;
-  if (!(abs(current) > noise) || !detail::placement::is_finite(factor)) return src;
+  if (!(abs(current) > noise) || !detail::is_finite(factor)) return src;
   return src * factor;
 }
 
@@ -216,10 +158,10 @@ Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> desired_writhe_matrix(
     Eigen::Index n1, Eigen::Index n2, const TopologyCoordinates<Scalar>& target) {
   TOPOCOORDS_ENSURE(n1 >= 0 && n2 >= 0, "desired_writhe_matrix: sizes must be >= 0");
   if (n1 < 0 || n2 < 0) return detail::placement::MatrixX<Scalar>();
-  if (!detail::placement::is_finite(target.writhe) ||
-      !detail::placement::is_finite(target.density) ||
-      !detail::placement::is_finite(target.center(0)) ||
-      !detail::placement::is_finite(target.center(1)))
+  if (!detail::is_finite(target.writhe) ||
+      !detail::is_finite(target.density) ||
+      !detail::is_finite(target.center(0)) ||
+      !detail::is_finite(target.center(1)))
     return detail::placement::nan_matrix<Scalar>(n1, n2);
   if (n1 == 0 || n2 == 0 || target.writhe == Scalar(0))
     return detail::placement::MatrixX<Scalar>::Zero(n1, n2);
@@ -228,7 +170,7 @@ Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> desired_writhe_matrix(
   placement.center = target.center;
   placement.control_density = n1 >= 2 && n2 >= 2;
   const detail::placement::MatrixX<Scalar> placed =
-      detail::placement::place_line(n1, n2, placement).matrix;
+      detail::desired_line::place_line(n1, n2, placement).matrix;
   return scale_writhe(placed, target.writhe);
 }
 

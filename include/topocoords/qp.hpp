@@ -394,6 +394,3 @@ QpStatus qp_solve_into(Solver& solver, const QpProblem<Scalar>& problem,
 }
 
 }  // namespace topocoords
-
-// The built-in solver and solve_qp(problem, settings).
-#include "topocoords/qp/dual_active_set.hpp"

@@ -87,6 +87,7 @@
 #include "topocoords/ensure.hpp"
 #include "topocoords/jacobian.hpp"
 #include "topocoords/qp.hpp"
+#include "topocoords/qp/dual_active_set.hpp"
 #include "topocoords/writhe.hpp"
 
 namespace topocoords {

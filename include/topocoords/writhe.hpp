@@ -35,6 +35,7 @@
 #include <limits>
 #include <type_traits>
 
+#include "topocoords/detail/numeric.hpp"
 #include "topocoords/detail/writhe_kernel.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
@@ -146,28 +147,6 @@ inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, Wri
   }
 }
 
-/// Sum of all entries, column by column with four partial sums (Eigen's packet reduction is
-/// avoided on purpose: with gcc 12 and AVX-512 it trips a false -Wmaybe-uninitialized).
-template <class S>
-inline S sum_entries(const WritheMatrix<S>& T) {
-  S total = S(0);
-  for (Eigen::Index j = 0; j < T.cols(); ++j) {
-    const S* c = T.data() + j * T.rows();
-    S a0 = S(0), a1 = S(0), a2 = S(0), a3 = S(0);
-    Eigen::Index i = 0;
-    for (; i + 4 <= T.rows(); i += 4) {
-      a0 += c[i];
-      a1 += c[i + 1];
-      a2 += c[i + 2];
-      a3 += c[i + 3];
-    }
-    for (; i < T.rows(); ++i) {
-      a0 += c[i];
-    }
-    total += (a0 + a1) + (a2 + a3);
-  }
-  return total;
-}
 
 }  // namespace detail
 
@@ -267,7 +246,7 @@ inline typename D1::Scalar writhe(const Eigen::MatrixBase<D1>& P1,
       !detail::check_chain(P2, "writhe: P2 must be 3 x N2 with N2 >= 1")) {
     return std::numeric_limits<S>::quiet_NaN();
   }
-  return detail::sum_entries<S>(writhe_matrix(P1, P2));
+  return detail::entry_sum(writhe_matrix(P1, P2));
 }
 
 /// Self-writhe of a chain: the sum of self_writhe_matrix(P), i.e. every unordered pair of
@@ -281,7 +260,7 @@ inline typename D::Scalar self_writhe(const Eigen::MatrixBase<D>& P) {
   if (!detail::check_chain(P, "self_writhe: P must be 3 x N with N >= 1")) {
     return std::numeric_limits<S>::quiet_NaN();
   }
-  return detail::sum_entries<S>(self_writhe_matrix(P));
+  return detail::entry_sum(self_writhe_matrix(P));
 }
 
 /// Linking number of two closed curves, each given with its first point repeated at the end:

@@ -9,6 +9,8 @@
 
 #include <Eigen/Core>
 
+#include "topocoords/detail/numeric.hpp"
+
 namespace topocoords {
 namespace detail {
 namespace chain {
@@ -18,27 +20,9 @@ using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
 template <typename Scalar>
 using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
 
-/// True for finite values, false for NaN and +-inf. Written without std::isfinite so that it works
-/// for every Scalar with arithmetic and ==, AutoDiff included (inf - inf and NaN - NaN are NaN).
-template <typename Scalar>
-inline bool is_finite(const Scalar& x) {
-  return (x - x) == Scalar(0);
-}
-
-template <typename Derived>
-inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
-  for (Eigen::Index j = 0; j < m.cols(); ++j) {
-    for (Eigen::Index i = 0; i < m.rows(); ++i) {
-      if (!is_finite(m(i, j))) return false;
-    }
-  }
-  return true;
-}
-
-template <typename Scalar>
-inline Scalar quiet_nan() {
-  return Scalar(std::numeric_limits<double>::quiet_NaN());
-}
+using detail::all_finite;
+using detail::is_finite;
+using detail::quiet_nan;
 
 /// a x b (chain.hpp needs only Eigen/Core, not Eigen/Geometry).
 template <typename DerivedA, typename DerivedB>

@@ -46,7 +46,8 @@
 #endif
 
 #include "topocoords/detail/simd_atan.hpp"
-#include "topocoords/gli.hpp"
+#include "topocoords/detail/gli_kernel.hpp"  // prescale_factor, the 3-vector helpers
+#include "topocoords/detail/numeric.hpp"
 
 #if defined(__clang__)
 #define TOPOCOORDS_VECTORIZE_LOOP _Pragma("clang loop vectorize(enable) interleave(enable)")
