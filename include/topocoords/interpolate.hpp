@@ -70,49 +70,84 @@ struct SegmentResult {
   int settle_frames = 0;                       ///< of `frames`, the settling steps at t = 1
 };
 
+/// Options of track_keyframes (and, with keyframe_matrices unused, of track_keyframe_segment).
+template <class Scalar>
+struct KeyframeTrackingOptions {
+  int frames = 50;                    ///< interpolation steps per segment (>= 1)
+  int pose_task = -1;                 ///< soft kinematic task of nq rows pulling to the keyframe, or -1
+  Scalar pose_weight = Scalar(100);   ///< its weight at t = 1 (pose_weight t^2 along the segment)
+  /// Extra steps at t = 1 (targets and pose pull of the keyframe) after each segment's `frames`,
+  /// taken while |q - q_end|_inf > settle_tolerance: the steps, which respect every bound, close
+  /// the gap that the final snap would otherwise jump (0: none, as track_keyframe_segment).
+  int settle_frames = 0;
+  Scalar settle_tolerance = Scalar(1e-3);
+  /// Optional: keyframe_matrices[k][j], the writhe matrix of pair task tasks[j] at keyframe k
+  /// (n_a x n_b; empty: not used). When given, the target of frame t of segment k is
+  ///   desired(c(t)) + (1 - t) (T_k - desired(c_k)) + t (T_{k+1} - desired(c_{k+1})),
+  /// desired = desired_writhe_matrix (eq. (4)), c(t) = interpolate_coordinates: the
+  /// coordinates' interpolation plus the keyframes' own residuals, so that the target is the
+  /// keyframe's actual T at both ends and q_end is a fixed point of the settling steps (the
+  /// plain eq. (4) target of c_{k+1} generally differs from T(q_end), and the pose pull and the
+  /// tracking then settle at a compromise). Allocates per frame (desired_writhe_matrix).
+  std::vector<std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>> keyframe_matrices;
+};
+
 namespace detail {
 
-/// The segment loop shared by track_keyframe_segment and track_keyframes: `frames` steps at
-/// t = f / frames, then up to `settle_frames` steps at t = 1 until |q - q_end|_inf <=
-/// settle_tolerance; on_step(frame, q) after each step (frame 1-based, q after the step).
+/// The two ends of one keyframe-to-keyframe segment: coordinates of every tracked pair, joint
+/// vectors, and optionally the keyframes' own writhe matrices (null: not used).
+template <class Scalar>
+struct SegmentEnds {
+  const std::vector<TopologyCoordinates<Scalar>>& from;
+  const std::vector<TopologyCoordinates<Scalar>>& to;
+  const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start;
+  const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end;
+  const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* from_T = nullptr;
+  const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* to_T = nullptr;
+};
+
+/// The segment loop shared by track_keyframe_segment and track_keyframes: options.frames steps
+/// at t = f / frames, then up to options.settle_frames steps at t = 1 until |q - q_end|_inf <=
+/// options.settle_tolerance; on_step(frame, q) after each step (frame 1-based, q after the step).
 template <class Scalar, class Solver, class Load, class OnStep>
-SegmentResult<Scalar> track_segment(
-    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
-    const std::vector<TopologyCoordinates<Scalar>>& from,
-    const std::vector<TopologyCoordinates<Scalar>>& to,
-    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start,
-    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load& load, int pose_task,
-    Scalar pose_weight, int settle_frames, Scalar settle_tolerance, OnStep& on_step,
-    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* from_T = nullptr,
-    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* to_T = nullptr) {
+SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
+                                    const std::vector<int>& tasks, const SegmentEnds<Scalar>& ends,
+                                    const KeyframeTrackingOptions<Scalar>& options, Load& load,
+                                    OnStep& on_step) {
+  const auto& from = ends.from;
+  const auto& to = ends.to;
+  const auto& q_end = ends.q_end;
+  const int frames = options.frames;
   SegmentResult<Scalar> res;
-  res.q = q_start;
+  res.q = ends.q_start;
   const Eigen::Index nq = step.num_coordinates();
   const bool ok = tasks.size() == from.size() && tasks.size() == to.size() &&
-                  q_start.size() == nq && q_end.size() == nq && frames >= 1 && settle_frames >= 0;
+                  ends.q_start.size() == nq && q_end.size() == nq && frames >= 1 &&
+                  options.settle_frames >= 0;
   TOPOCOORDS_ENSURE(ok, "track_keyframe_segment: sizes of tasks, from, to, q must agree");
   if (!ok) return res;
   using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
   using Index = Eigen::Index;
   const Matrix I = Matrix::Identity(nq, nq);
   // The keyframes' residuals against eq. (4)'s matrices of their own coordinates.
+  const bool use_matrices = ends.from_T != nullptr && ends.to_T != nullptr;
   std::vector<Matrix> residual_from, residual_to;
-  if (from_T != nullptr) {
+  if (use_matrices) {
     for (std::size_t k = 0; k < tasks.size(); ++k) {
-      const Index n1 = (*from_T)[k].rows(), n2 = (*from_T)[k].cols();
-      residual_from.push_back((*from_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, from[k]));
-      residual_to.push_back((*to_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, to[k]));
+      const Index n1 = (*ends.from_T)[k].rows(), n2 = (*ends.from_T)[k].cols();
+      residual_from.push_back((*ends.from_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, from[k]));
+      residual_to.push_back((*ends.to_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, to[k]));
     }
   }
   res.ok = true;
-  for (int f = 1; f <= frames + settle_frames; ++f) {
+  for (int f = 1; f <= frames + options.settle_frames; ++f) {
     const bool settling = f > frames;
-    if (settling && (res.q - q_end).cwiseAbs().maxCoeff() <= settle_tolerance) break;
+    if (settling && (res.q - q_end).cwiseAbs().maxCoeff() <= options.settle_tolerance) break;
     const Scalar t = settling ? Scalar(1) : static_cast<Scalar>(f) / static_cast<Scalar>(frames);
     load(res.q);
     for (std::size_t k = 0; k < tasks.size(); ++k) {
       const TopologyCoordinates<Scalar> c = interpolate_coordinates(from[k], to[k], t);
-      if (from_T != nullptr) {
+      if (use_matrices) {
         // Eq. (4)'s matrix of the interpolated coordinates, corrected by the keyframes' own
         // residuals: exactly T(q_start) at t = 0 and T(q_end) at t = 1.
         Matrix target = desired_writhe_matrix<Scalar>(residual_from[k].rows(),
@@ -123,9 +158,9 @@ SegmentResult<Scalar> track_segment(
         step.set_target(tasks[k], c);
       }
     }
-    if (pose_task >= 0) {
-      step.set_weight(pose_task, pose_weight * t * t);
-      step.set_kinematic_rows(pose_task, I, q_end - res.q);
+    if (options.pose_task >= 0) {
+      step.set_weight(options.pose_task, options.pose_weight * t * t);
+      step.set_kinematic_rows(options.pose_task, I, q_end - res.q);
     }
     const auto& dq = step.solve(res.q);
     ++res.frames;
@@ -165,31 +200,15 @@ SegmentResult<Scalar> track_keyframe_segment(
     const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load&& load,
     int pose_task = -1, Scalar pose_weight = Scalar(100)) {
   auto no_op = [](int, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>&) {};
-  return detail::track_segment(step, tasks, from, to, q_start, q_end, frames, load, pose_task,
-                               pose_weight, 0, Scalar(0), no_op);
+  KeyframeTrackingOptions<Scalar> options;
+  options.frames = frames;
+  options.pose_task = pose_task;
+  options.pose_weight = pose_weight;
+  options.settle_tolerance = Scalar(0);
+  const detail::SegmentEnds<Scalar> ends{from, to, q_start, q_end};
+  return detail::track_segment(step, tasks, ends, options, load, no_op);
 }
 
-/// Options of track_keyframes.
-template <class Scalar>
-struct KeyframeTrackingOptions {
-  int frames = 50;                    ///< interpolation steps per segment (>= 1)
-  int pose_task = -1;                 ///< soft kinematic task of nq rows pulling to the keyframe, or -1
-  Scalar pose_weight = Scalar(100);   ///< its weight at t = 1 (pose_weight t^2 along the segment)
-  /// Extra steps at t = 1 (targets and pose pull of the keyframe) after each segment's `frames`,
-  /// taken while |q - q_end|_inf > settle_tolerance: the steps, which respect every bound, close
-  /// the gap that the final snap would otherwise jump (0: none, as track_keyframe_segment).
-  int settle_frames = 0;
-  Scalar settle_tolerance = Scalar(1e-3);
-  /// Optional: keyframe_matrices[k][j], the writhe matrix of pair task tasks[j] at keyframe k
-  /// (n_a x n_b; empty: not used). When given, the target of frame t of segment k is
-  ///   desired(c(t)) + (1 - t) (T_k - desired(c_k)) + t (T_{k+1} - desired(c_{k+1})),
-  /// desired = desired_writhe_matrix (eq. (4)), c(t) = interpolate_coordinates: the
-  /// coordinates' interpolation plus the keyframes' own residuals, so that the target is the
-  /// keyframe's actual T at both ends and q_end is a fixed point of the settling steps (the
-  /// plain eq. (4) target of c_{k+1} generally differs from T(q_end), and the pose pull and the
-  /// tracking then settle at a compromise). Allocates per frame (desired_writhe_matrix).
-  std::vector<std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>> keyframe_matrices;
-};
 
 /// A keyframe sequence: K >= 2 joint vectors `keyframes` (nq each) and their coordinates,
 /// `coordinates[k][j]` the topology coordinates of pair task tasks[j] at keyframes[k] (the
@@ -235,12 +254,10 @@ std::vector<SegmentResult<Scalar>> track_keyframes(
     auto on_step = [&on_frame, segment](int f, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q) {
       on_frame(segment, f, q);
     };
-    results.push_back(detail::track_segment(step, tasks, coordinates[k], coordinates[k + 1],
-                                            keyframes[k], keyframes[k + 1], options.frames, load,
-                                            options.pose_task, options.pose_weight,
-                                            options.settle_frames, options.settle_tolerance,
-                                            on_step, use_matrices ? &KM[k] : nullptr,
-                                            use_matrices ? &KM[k + 1] : nullptr));
+    const detail::SegmentEnds<Scalar> ends{coordinates[k], coordinates[k + 1], keyframes[k],
+                                           keyframes[k + 1], use_matrices ? &KM[k] : nullptr,
+                                           use_matrices ? &KM[k + 1] : nullptr};
+    results.push_back(detail::track_segment(step, tasks, ends, options, load, on_step));
     if (!results.back().ok) break;
   }
   return results;

@@ -1,79 +1,21 @@
 // topocoords/step.hpp — one step of eq. (9) of Ho & Komura 2009: control in topology space.
 //
-// Given the current chains (points P_c, 3 x N_c, and point Jacobians dP_c/dq) and a list of
-// tasks, TopologyStep builds and solves, through the pluggable QP interface (topocoords/qp.hpp),
+// TopologyStep takes this frame's chains (points P, 3 x N, and point Jacobians dP/dq) and a list
+// of tasks — pair tracking (eq. 9), guard pairs, total-writhe tracking (eq. 10), bundles
+// (eq. 11), writhe bounds, kinematic rows, joint limits — builds one QP and solves it with any
+// solver of the concept in qp.hpp. It returns dq; the caller applies it (q += dq) and sets the
+// next frame's chains. solve() reads as: evaluate (writhe matrices, Jacobians, far-pair rule)
+// -> assemble (detail/step_qp.hpp) -> solve -> fallbacks (hard rows relaxed, skipped pairs put
+// back) -> report. docs/step.md has the formulation, the rows, the statuses and the frame loop.
 //
-//   min_dq  ||dq||^2 + sum_k w_k ||T_k + J_T,k dq - T_d,k||^2 + sum_s w_s ||K_s dq - r_s||^2
-//   s.t.    |T_ij + (J_T dq)_ij| <= max(s, |T_ij|)    every entry of every bounded pair
-//           K_h dq = r_h                              hard kinematic rows (feet, end effectors)
-//           max(lo - q, -max_step) <= dq <= min(hi - q, max_step)   (each side relaxed to 0)
-//
-// plus, for the tasks of section 3.3, soft rows on sums of writhes and rows |w + dw| <= limit;
-// i.e. eq. (9) with delta eliminated (delta = -(T + J_T dq - T_d) weighted by w_k), written as
-// the QP  1/2 dq' H dq + g' dq  with  H = I + sum_k w_k J_k'J_k,  g = sum_k w_k J_k'e_k,  e_k the
-// current residual, passed in the structured form H = diag(d) + G'G (d = 1, G the stacked rows
-// sqrt(w_k) J_k), so the solver never forms H when G has few rows.
-//
-// Relaxation rule: an entry whose |T_ij| already exceeds s is bounded by |T_ij| (it may not grow,
-// it may shrink); a joint already outside its limits may not move further out. So dq = 0 is
-// always feasible for the penetration rows, the limits and the trust region; only the hard
-// kinematic rows (K_h 0 = r_h fails for r_h != 0) can make a frame infeasible. Then the step
-// retries with those rows as soft rows of weight `fallback_kinematic_weight` and reports
-// StepStatus::KinematicsRelaxed; if that fails as well it returns dq = 0.
-//
-// Dropped penetration rows: with a finite trust region |dq_k| <= max_step, row (i, j) satisfies
-// |(J_T dq)_ij| <= |J_T,row|_1 max_step; when |T_ij| + 1.01 x that bound < s the row cannot be
-// violated by any dq the bounds admit and it is given infinite bounds (no work for the solver).
-// This is exact, not a heuristic: the bounds that imply it are part of the same QP.
-//
-// Tasks (all refer to chains by the index add_chain returned; pairs are between two different
-// chains, T is writhe_matrix(P_a, P_b), n_a x n_b, column-major vec):
-//   add_pair_tracking(a, b, weight, bounded)   rows sqrt(w) J_T in G, target T_d (set_target);
-//                                              bounded: also the penetration rows of the pair
-//   add_guard_pair(a, b)                        penetration rows only (nothing passes through)
-//   add_writhe_tracking(pairs, coefs, weight)  one soft row on sum_k c_k w(a_k, b_k), w = sum T:
-//                                              eq. (10) (a chain through a loop: target raised
-//                                              towards 1), set_writhe_target per frame
-//   add_bundle_tracking(c, bundle, w, w_spread) eq. (11): the mean writhe of c with the bundle
-//                                              tracks a target, rows w_m - mean -> 0 keep the
-//                                              spread small
-//   add_writhe_bound(a, b, limit)              tangle avoidance: |w + dw| <= max(limit, |w|)
-//   settings.far_distance                      the far-pair rule: guard pairs and writhe bounds
-//                                              of chains farther apart are skipped (exactly:
-//                                              see StepSettings::far_distance)
-//   add_kinematic_rows(m, mode, weight)        K dq = r (Hard) or weight ||K dq - r||^2 (Soft);
-//                                              K (m x nq), r (m) given per frame
-//   set_joint_limits(lo, hi), settings.max_step  bounds on dq
-//
-// Chains: add_chain(N, columns) registers a chain of N points whose Jacobian is given compactly
-// as 3N x columns.size(), column j being coordinate columns[j] of q (chain_jacobian_compact of
-// topocoords/chain.hpp); add_chain(N) uses all nq columns (chain_jacobian); add_constant_chain(N)
-// is an external partner that does not depend on q (no Jacobian).
-//
-// Frame loop (the step returns dq, it does not apply it):
-//   FK(q) -> set_chain(...) for every chain -> set_target / set_kinematic_rows -> solve(q) ->
-//   q += dq.  The next solve() compares the writhe matrices it computes with the linear
-//   prediction T + J_T dq of the previous one: report().prediction_error (valid when the caller
-//   applied the previous dq as returned).
-//
-// Bad input is a status, never an ensure (the caller's state is never touched; dq = 0):
-// points or Jacobians of the wrong size or with a non-finite entry, a missing target, a q of the
-// wrong size. Only invalid task / chain indices (a programming error) go through
-// TOPOCOORDS_ENSURE, and after such a failure the call does nothing.
-//
-// Allocation: the object owns every buffer (writhe matrices, gradients, Jacobians, the QP and
-// its result, the solver's workspace). After the first solve() with given chain sizes and tasks,
-// solve() allocates nothing (tested with a counting operator new), provided the solver's
-// solve_into does not (DualActiveSetSolver's does not); the first KinematicsRelaxed frame sizes
-// the fallback problem once. set_target(task, TopologyCoordinates) calls desired_writhe_matrix
-// and allocates; set_target(task, matrix) does not.
-//
-// Scalar: float, double or long double (the QP solver needs a floating-point type).
+// Bad input is a status (InvalidInput, dq = 0, the caller's state untouched); invalid chain or
+// task indices are programming errors (TOPOCOORDS_ENSURE; the call then does nothing). After the
+// first solve() with given sizes and tasks, solve() allocates nothing. Scalar: float, double or
+// long double.
 #pragma once
 
 #include <Eigen/Core>
 
-#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -83,110 +25,15 @@
 
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
+#include "topocoords/detail/step_qp.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/ensure.hpp"
-#include "topocoords/jacobian.hpp"
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/dual_active_set.hpp"
+#include "topocoords/step_settings.hpp"
 #include "topocoords/writhe.hpp"
 
 namespace topocoords {
-
-/// How a step ended. dq is always finite and satisfies the bounds of the problem it solved.
-///   Solved             the QP of eq. (9) was solved; dq is optimal.
-///   KinematicsRelaxed  the QP with the hard kinematic rows was not solved (report().qp_status_hard
-///                      says why; Infeasible for an over-constrained frame): dq is optimal for
-///                      the QP with those rows as soft rows (every bound and penetration row
-///                      holds).
-///   QpFailed           the solver failed on both problems (qp_status says how): dq = 0.
-///   InvalidInput       bad chains, Jacobians, targets, kinematic rows or q: dq = 0, nothing
-///   solved.
-enum class StepStatus { Solved, KinematicsRelaxed, QpFailed, InvalidInput };
-
-inline const char* to_string(StepStatus status) noexcept {
-  switch (status) {
-    case StepStatus::Solved:
-      return "Solved";
-    case StepStatus::KinematicsRelaxed:
-      return "KinematicsRelaxed";
-    case StepStatus::QpFailed:
-      return "QpFailed";
-    case StepStatus::InvalidInput:
-      return "InvalidInput";
-  }
-  return "unknown";
-}
-
-/// Hard: K dq = r as equality rows. Soft: weight ||K dq - r||^2 in the objective.
-enum class KinematicMode { Hard, Soft };
-
-template <class Scalar>
-struct StepSettings {
-  /// s of eq. (9): the bound on |T_ij + (J_T dq)_ij| of every bounded pair (|T_ij| < 1/2 always).
-  Scalar penetration_bound = Scalar(0.2);
-  /// Trust region |dq_k| <= max_step (radians, or metres for linear coordinates); +inf: none.
-  Scalar max_step = Scalar(0.1);
-  /// Drop penetration rows that the trust region proves inactive (see the header comment).
-  bool drop_inactive_rows = true;
-  /// Weight of the hard kinematic rows when an over-constrained frame makes them soft.
-  Scalar fallback_kinematic_weight = Scalar(1e4);
-  /// Far-pair rule (section 3.3, tangle avoidance): a guard pair, or a pair used only by writhe
-  /// bounds, is skipped for the frame when the bounding boxes of its chains (chain_box_distance,
-  /// D) are farther apart than far_distance: its writhe matrix is not computed and its rows are
-  /// left out, which is exact while the pair stays far: every |T_ij| <= l_i l_j / (4 pi D^2) and
-  /// |w| <= L_a L_b / (4 pi D^2) (gli_far_bound; report().far_writhe_bound is the largest such
-  /// bound of the frame), far below s and the writhe limit for D of a few segment lengths. After
-  /// the QP, each chain's largest point displacement |J dq| is computed; a skipped pair that the
-  /// step would bring within far_distance (D - disp_a - disp_b <= far_distance) is put back and
-  /// the QP solved again (report().far_resolves; at most twice), so a skipped pair never gets
-  /// closer than far_distance (to first order in dq) before it is evaluated again. Choose
-  /// far_distance of a few segment lengths. +inf (the default) never skips.
-  Scalar far_distance = std::numeric_limits<Scalar>::infinity();
-  /// Warm-start the QP from the previous frame's active set.
-  bool warm_start = true;
-  QpSettings<Scalar> qp;
-};
-
-/// What a step did. Errors are infinity norms; times in seconds (std::chrono::steady_clock).
-template <class Scalar>
-struct StepReport {
-  StepStatus status = StepStatus::InvalidInput;
-  QpStatus qp_status = QpStatus::InvalidInput;       ///< of the QP that gave dq (or the last tried)
-  QpStatus qp_status_hard = QpStatus::InvalidInput;  ///< of the first QP, with the hard rows
-  int qp_iterations = 0;                             ///< both QPs together
-  /// max over tracking tasks of |T - T_d| before the step, and |T + J_T dq - T_d| after (linear).
-  Scalar tracking_error = Scalar(0);
-  Scalar predicted_tracking_error = Scalar(0);
-  /// Largest excess of the linear prediction |T + J_T dq| over its bound max(s, |T|) (<= 0 up to
-  /// the QP's feasibility tolerance when Solved).
-  Scalar penetration_excess = Scalar(0);
-  /// |K_h dq - r_h| of the hard kinematic rows.
-  Scalar kinematic_residual = Scalar(0);
-  /// max over writhe tracking tasks of |value - target| before the step, and after (linear).
-  Scalar writhe_tracking_error = Scalar(0);
-  Scalar predicted_writhe_tracking_error = Scalar(0);
-  /// Largest excess of the linear prediction |w + dw| over its bound max(limit, |w|) of the
-  /// writhe bounds (<= 0 up to the QP's tolerance when Solved; 0 when there are none).
-  Scalar writhe_bound_excess = Scalar(0);
-  /// Pairs skipped by the far-pair rule this frame, and the largest gli_far_bound of their
-  /// total writhe (0 if none skipped).
-  Eigen::Index skipped_pairs = 0;
-  Scalar far_writhe_bound = Scalar(0);
-  /// QP solves repeated because the step would have brought a skipped pair within far_distance.
-  int far_resolves = 0;
-  /// max |T_now - (T_prev + J_T,prev dq_prev)| over all bounded and tracked pairs: how well the
-  /// previous step's linearisation predicted this frame (NaN on the first frame or after a change
-  /// of sizes / a failed step).
-  Scalar prediction_error = std::numeric_limits<Scalar>::quiet_NaN();
-  Eigen::Index penetration_rows = 0;    ///< penetration rows in the QP (finite bounds)
-  Eigen::Index dropped_rows = 0;        ///< penetration rows proven inactive and dropped
-  Eigen::Index active_penetration = 0;  ///< penetration rows at a bound at the solution
-  Eigen::Index active_bounds = 0;       ///< joint limits / trust-region bounds at the solution
-  double time_writhe = 0;               ///< writhe matrices, their gradients and the chain rule
-  double time_assemble = 0;             ///< the QP's matrices
-  double time_qp = 0;                   ///< the solver
-  double time_total = 0;
-};
 
 template <class Scalar, class Solver = DualActiveSetSolver<Scalar>>
 class TopologyStep {
@@ -204,12 +51,12 @@ class TopologyStep {
   using Clock = std::chrono::steady_clock;
 
   /// A step over nq generalised coordinates.
-  explicit TopologyStep(Index nq, Solver solver = Solver()) : nq_(nq), solver_(std::move(solver)) {
+  explicit TopologyStep(Index nq, Solver solver = Solver()) : solver_(std::move(solver)) {
     TOPOCOORDS_ENSURE(nq >= 0, "TopologyStep: nq must be >= 0");
-    if (nq_ < 0) nq_ = 0;
+    model_.nq = nq < 0 ? 0 : nq;
   }
 
-  Index num_coordinates() const noexcept { return nq_; }
+  Index num_coordinates() const noexcept { return model_.nq; }
   StepSettings<Scalar>& settings() noexcept { return settings_; }
   const StepSettings<Scalar>& settings() const noexcept { return settings_; }
   Solver& solver() noexcept { return solver_; }
@@ -220,25 +67,25 @@ class TopologyStep {
   /// A chain of N points whose Jacobian covers all nq coordinates: set_chain(c, P, J) with
   /// P 3 x N and J 3N x nq (chain_jacobian). Returns its index.
   int add_chain(Index num_points) {
-    std::vector<int> all(static_cast<std::size_t>(nq_));
-    for (Index i = 0; i < nq_; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
+    std::vector<int> all(static_cast<std::size_t>(model_.nq));
+    for (Index i = 0; i < model_.nq; ++i) all[static_cast<std::size_t>(i)] = static_cast<int>(i);
     return add_chain(num_points, all);
   }
   /// A chain whose Jacobian is compact: J is 3N x columns.size(), column j = coordinate
   /// columns[j] (chain_jacobian_compact with columns = PointChain::coordinates()).
   int add_chain(Index num_points, const std::vector<int>& columns) {
     bool ok = num_points >= 2;
-    for (int c : columns) ok = ok && c >= 0 && c < nq_;
+    for (int c : columns) ok = ok && c >= 0 && c < model_.nq;
     TOPOCOORDS_ENSURE(ok, "add_chain: needs >= 2 points and columns in [0, nq)");
     if (!ok) return -1;
     Chain ch;
-    ch.N = num_points;
+    ch.num_points = num_points;
     ch.columns = columns;
-    ch.P = Matrix3X::Zero(3, num_points);
-    ch.J = Matrix::Zero(3 * num_points, static_cast<Index>(columns.size()));
-    chains_.push_back(std::move(ch));
+    ch.points = Matrix3X::Zero(3, num_points);
+    ch.dP_dq = Matrix::Zero(3 * num_points, static_cast<Index>(columns.size()));
+    model_.chains.push_back(std::move(ch));
     invalidate();
-    return static_cast<int>(chains_.size()) - 1;
+    return static_cast<int>(model_.chains.size()) - 1;
   }
   /// An external partner of N points that does not depend on q: set_chain_points(c, P).
   int add_constant_chain(Index num_points) { return add_chain(num_points, std::vector<int>()); }
@@ -247,23 +94,24 @@ class TopologyStep {
   /// non-finite entries are recorded and make the next solve() return InvalidInput.
   template <class DP, class DJ>
   void set_chain(int c, const Eigen::MatrixBase<DP>& P, const Eigen::MatrixBase<DJ>& J) {
-    if (!check_chain_index(c)) return;
-    Chain& ch = chains_[static_cast<std::size_t>(c)];
-    ch.valid = P.rows() == 3 && P.cols() == ch.N && J.rows() == 3 * ch.N && J.cols() == ch.J.cols();
+    if (!check_chain(c)) return;
+    Chain& ch = chain(c);
+    ch.valid = P.rows() == 3 && P.cols() == ch.num_points && J.rows() == 3 * ch.num_points &&
+               J.cols() == ch.dP_dq.cols();
     if (!ch.valid) return;
-    ch.P = P.template cast<Scalar>();
-    ch.J = J.template cast<Scalar>();
-    ch.valid = ch.P.allFinite() && ch.J.allFinite();
+    ch.points = P.template cast<Scalar>();
+    ch.dP_dq = J.template cast<Scalar>();
+    ch.valid = ch.points.allFinite() && ch.dP_dq.allFinite();
   }
   /// Points only (a constant chain, or a chain whose Jacobian is unchanged).
   template <class DP>
   void set_chain_points(int c, const Eigen::MatrixBase<DP>& P) {
-    if (!check_chain_index(c)) return;
-    Chain& ch = chains_[static_cast<std::size_t>(c)];
-    ch.valid = P.rows() == 3 && P.cols() == ch.N;
+    if (!check_chain(c)) return;
+    Chain& ch = chain(c);
+    ch.valid = P.rows() == 3 && P.cols() == ch.num_points;
     if (!ch.valid) return;
-    ch.P = P.template cast<Scalar>();
-    ch.valid = ch.P.allFinite() && ch.J.allFinite();
+    ch.points = P.template cast<Scalar>();
+    ch.valid = ch.points.allFinite() && ch.dP_dq.allFinite();
   }
 
   // ------------------------------------------------------------------------------------------
@@ -283,7 +131,7 @@ class TopologyStep {
   template <class D>
   void set_target(int task, const Eigen::MatrixBase<D>& target) {
     if (!check_tracking_task(task)) return;
-    Pair& p = pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
+    Pair& p = pair(task_of(task).index);
     const bool shape = target.rows() == p.n1 && target.cols() == p.n2;
     p.has_target = shape;
     if (!shape) return;
@@ -294,7 +142,7 @@ class TopologyStep {
   /// Allocates (desired_writhe_matrix returns a new matrix).
   void set_target(int task, const TopologyCoordinates<Scalar>& target) {
     if (!check_tracking_task(task)) return;
-    const Pair& p = pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
+    const Pair& p = pair(task_of(task).index);
     set_target(task, desired_writhe_matrix<Scalar>(p.n1, p.n2, target));
   }
   /// Total-writhe tracking (eq. (10) for one loop, eq. (11) for a bundle's mean): one soft row
@@ -314,21 +162,18 @@ class TopologyStep {
     WritheTask w;
     w.terms.reserve(pairs.size());
     for (std::size_t k = 0; k < pairs.size(); ++k) {
-      const int pr = writhe_pair(pairs[k].first, pairs[k].second);
-      pairs_[static_cast<std::size_t>(pr)].tracked_sum = true;
-      pairs_[static_cast<std::size_t>(pr)].needs_sum = true;
+      const int pr = sum_pair(pairs[k].first, pairs[k].second);
+      pair(pr).sum_tracked = true;
       w.terms.emplace_back(pr, coefficients[k]);
     }
     w.weight = weight;
-    writhe_tasks_.push_back(std::move(w));
-    tasks_.push_back(Task{TaskKind::Writhe, static_cast<int>(writhe_tasks_.size()) - 1});
-    invalidate();
-    return static_cast<int>(tasks_.size()) - 1;
+    model_.writhe_tasks.push_back(std::move(w));
+    return add_task(TaskKind::Writhe, static_cast<int>(model_.writhe_tasks.size()) - 1);
   }
   /// The target of a writhe tracking task (finite; a NaN target makes solve() InvalidInput).
   void set_writhe_target(int task, Scalar target) {
     if (!check_kind(task, TaskKind::Writhe)) return;
-    WritheTask& w = writhe_tasks_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
+    WritheTask& w = model_.writhe_tasks[static_cast<std::size_t>(task_of(task).index)];
     w.target = target;
     w.has_target = std::isfinite(target);
   }
@@ -340,13 +185,10 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "add_writhe_bound: two different chains and a limit >= 0");
     if (!ok) return -1;
     WritheBound wb;
-    wb.pair = writhe_pair(a, b);
-    pairs_[static_cast<std::size_t>(wb.pair)].needs_sum = true;
+    wb.pair = sum_pair(a, b);
     wb.limit = limit;
-    bounds_.push_back(wb);
-    tasks_.push_back(Task{TaskKind::Bound, static_cast<int>(bounds_.size()) - 1});
-    invalidate();
-    return static_cast<int>(tasks_.size()) - 1;
+    model_.writhe_bounds.push_back(wb);
+    return add_task(TaskKind::Bound, static_cast<int>(model_.writhe_bounds.size()) - 1);
   }
   /// Bundle (eq. (11)): chain c tangles with the bundle chains b_1 .. b_M. The returned task is
   /// the mean writhe (1/M) sum_m w(c, b_m), tracked with `weight` towards set_writhe_target; M
@@ -378,15 +220,15 @@ class TopologyStep {
   Scalar writhe_value(int task) const {
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     if (!check_task(task)) return nan;
-    const Task& t = tasks_[static_cast<std::size_t>(task)];
+    const Task& t = task_of(task);
     if (!shaped_ || !solved_once_) return nan;
     switch (t.kind) {
       case TaskKind::Writhe:
-        return writhe_tasks_[static_cast<std::size_t>(t.index)].value;
+        return model_.writhe_tasks[static_cast<std::size_t>(t.index)].value;
       case TaskKind::Bound:
-        return pairs_[static_cast<std::size_t>(bounds_[static_cast<std::size_t>(t.index)].pair)].w;
+        return pair(model_.writhe_bounds[static_cast<std::size_t>(t.index)].pair).w;
       case TaskKind::Pair:
-        return pairs_[static_cast<std::size_t>(t.index)].w;
+        return pair(t.index).w;
       case TaskKind::Kinematic:
         break;
     }
@@ -399,16 +241,16 @@ class TopologyStep {
     const bool ok = weight >= Scalar(0);
     TOPOCOORDS_ENSURE(ok, "set_weight: weight must be >= 0");
     if (!ok) return;
-    Task& t = tasks_[static_cast<std::size_t>(task)];
+    const Task& t = task_of(task);
     const bool weighted = t.kind != TaskKind::Bound && !t.guard;
     TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound or a guard pair has no weight");
     if (!weighted) return;
     if (t.kind == TaskKind::Pair) {
-      pairs_[static_cast<std::size_t>(t.index)].weight = weight;
+      pair(t.index).weight = weight;
     } else if (t.kind == TaskKind::Writhe) {
-      writhe_tasks_[static_cast<std::size_t>(t.index)].weight = weight;
+      model_.writhe_tasks[static_cast<std::size_t>(t.index)].weight = weight;
     } else {
-      kin_[static_cast<std::size_t>(t.index)].weight = weight;
+      model_.kinematic_tasks[static_cast<std::size_t>(t.index)].weight = weight;
     }
   }
 
@@ -419,27 +261,21 @@ class TopologyStep {
     const bool ok = m >= 1 && weight >= Scalar(0);
     TOPOCOORDS_ENSURE(ok, "add_kinematic_rows: m must be >= 1 and the weight >= 0");
     if (!ok) return -1;
-    Kinematic k;
+    KinematicRows k;
     k.m = m;
     k.mode = mode;
     k.weight = weight;
-    k.K = Matrix::Zero(m, nq_);
+    k.K = Matrix::Zero(m, model_.nq);
     k.r = Vector::Zero(m);
-    kin_.push_back(std::move(k));
-    tasks_.push_back(Task{TaskKind::Kinematic, static_cast<int>(kin_.size()) - 1});
-    invalidate();
-    return static_cast<int>(tasks_.size()) - 1;
+    model_.kinematic_tasks.push_back(std::move(k));
+    return add_task(TaskKind::Kinematic, static_cast<int>(model_.kinematic_tasks.size()) - 1);
   }
   template <class DK, class Dr>
   void set_kinematic_rows(int task, const Eigen::MatrixBase<DK>& K,
                           const Eigen::MatrixBase<Dr>& r) {
-    if (!check_task(task)) return;
-    const Task& t = tasks_[static_cast<std::size_t>(task)];
-    const bool kind_ok = t.kind == TaskKind::Kinematic;
-    TOPOCOORDS_ENSURE(kind_ok, "set_kinematic_rows: not a kinematic task");
-    if (!kind_ok) return;
-    Kinematic& k = kin_[static_cast<std::size_t>(t.index)];
-    k.valid = K.rows() == k.m && K.cols() == nq_ && r.size() == k.m;
+    if (!check_kind(task, TaskKind::Kinematic)) return;
+    KinematicRows& k = model_.kinematic_tasks[static_cast<std::size_t>(task_of(task).index)];
+    k.valid = K.rows() == k.m && K.cols() == model_.nq && r.size() == k.m;
     if (!k.valid) return;
     k.K = K.template cast<Scalar>();
     for (Index i = 0; i < k.m; ++i) k.r(i) = static_cast<Scalar>(r(i));
@@ -449,14 +285,15 @@ class TopologyStep {
   /// Joint limits lo <= q <= hi (nq each, entries may be +-inf; KinematicTree::lower_limits()).
   template <class DL, class DU>
   void set_joint_limits(const Eigen::MatrixBase<DL>& lo, const Eigen::MatrixBase<DU>& hi) {
-    const bool ok = lo.size() == nq_ && hi.size() == nq_;
+    const Index nq = model_.nq;
+    const bool ok = lo.size() == nq && hi.size() == nq;
     TOPOCOORDS_ENSURE(ok, "set_joint_limits: lo and hi must have nq entries");
     if (!ok) return;
-    lo_.resize(nq_);
-    hi_.resize(nq_);
-    for (Index i = 0; i < nq_; ++i) {
-      lo_(i) = static_cast<Scalar>(lo(i));
-      hi_(i) = static_cast<Scalar>(hi(i));
+    model_.lower_limits.resize(nq);
+    model_.upper_limits.resize(nq);
+    for (Index i = 0; i < nq; ++i) {
+      model_.lower_limits(i) = static_cast<Scalar>(lo(i));
+      model_.upper_limits(i) = static_cast<Scalar>(hi(i));
     }
   }
 
@@ -468,7 +305,7 @@ class TopologyStep {
   const Vector& solve(const Eigen::Ref<const Vector>& q) {
     const auto t0 = Clock::now();
     report_ = StepReport<Scalar>();
-    dq_.setZero(nq_);
+    dq_.setZero(model_.nq);
     if (!inputs_valid(q)) {
       report_.status = StepStatus::InvalidInput;
       have_prediction_ = false;
@@ -476,161 +313,54 @@ class TopologyStep {
       return dq_;
     }
     shape();
-    // 1. Writhe matrices, their gradients, d vec(T)/dq (chain rule, scattered to full q); the
-    //    far-pair rule first.
-    Scalar pred_err = Scalar(0);
-    const bool far_rule = settings_.far_distance < std::numeric_limits<Scalar>::infinity();
-    if (far_rule) {
-      for (Chain& c : chains_) c.length = chain_length(c.P);
-    }
-    for (Pair& p : pairs_) {
-      const Chain& A = chains_[static_cast<std::size_t>(p.a)];
-      const Chain& B = chains_[static_cast<std::size_t>(p.b)];
-      p.skipped = false;
-      if (far_rule && p.kind != PairKind::Tracking && !p.tracked_sum) {
-        p.box_distance = chain_box_distance(A.P, B.P);
-        p.skipped = p.box_distance > settings_.far_distance;
-      }
-      if (p.skipped) {
-        skip_pair(p);
-        continue;
-      }
-      evaluate_pair(p, pred_err);
-    }
-    evaluate_writhe_tasks();
-    report_.prediction_error =
-        have_prediction_ ? pred_err : std::numeric_limits<Scalar>::quiet_NaN();
-    solved_once_ = true;
+    evaluate();
     const auto t1 = Clock::now();
-    // 2. The QP; with the far-pair rule, solved again with the pairs the step would bring within
-    //    far_distance put back (to first order: |J dq| per point against the box distance).
-    double t_assemble = 0, t_qp = 0;
-    bool solved = false;
-    const QpResult<Scalar>* used = &result_;
-    for (int round = 0;; ++round) {
-      const auto ta = Clock::now();
-      assemble(q, problem_, false);
-      const auto tb = Clock::now();
-      QpStatus st = qp_solve_into(solver_, problem_, settings_.qp, result_,
-                                  settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold);
-      report_.qp_status = st;
-      report_.qp_status_hard = st;
-      report_.qp_iterations += result_.iterations;
-      warm_ok_ = st == QpStatus::Solved;
-      solved = st == QpStatus::Solved && result_.x.allFinite();
-      used = &result_;
-      report_.status = StepStatus::Solved;
-      if (!solved && has_hard_rows_) {
-        assemble(q, fallback_, true);
-        const QpStatus st2 = qp_solve_into(solver_, fallback_, settings_.qp, fallback_result_);
-        report_.qp_status = st2;
-        report_.qp_iterations += fallback_result_.iterations;
-        solved = st2 == QpStatus::Solved && fallback_result_.x.allFinite();
-        used = &fallback_result_;
-        report_.status = StepStatus::KinematicsRelaxed;
-      }
-      const auto tc = Clock::now();
-      t_assemble += seconds(ta, tb);
-      t_qp += seconds(tb, tc);
-      if (!solved || report_.skipped_pairs == 0 || round >= 2) break;
-      if (!restore_approached_pairs(used->x)) break;
-      ++report_.far_resolves;
-      Scalar ignored = Scalar(0);
-      for (Pair& p : pairs_) {
-        if (p.restored) {
-          evaluate_pair(p, ignored);
-          p.restored = false;
-        }
-      }
-      evaluate_writhe_tasks();
-    }
+    const QpResult<Scalar>* used = nullptr;
+    const bool solved = solve_qp_with_fallbacks(q, used);
     if (solved) {
       dq_ = used->x;
     } else {
       report_.status = StepStatus::QpFailed;
       dq_.setZero();
     }
-    finish_report(*used, solved);
+    detail::step_qp::predict_pairs(model_, dq_, solved);
+    detail::step_qp::write_report(model_, settings_, dq_, *used, solved, report_);
+    have_prediction_ = solved;
     report_.time_writhe = seconds(t0, t1);
-    report_.time_assemble = t_assemble;
-    report_.time_qp = t_qp;
     report_.time_total = seconds(t0, Clock::now());
     return dq_;
   }
 
   const Vector& dq() const noexcept { return dq_; }
   const StepReport<Scalar>& report() const noexcept { return report_; }
-  /// The writhe matrix of a pair task at the last solve() (n_a x n_b), and d vec(T)/dq
-  /// ((n_a n_b) x nq).
+  /// The writhe matrix of a pair task at the last solve() (n_a x n_b).
   const Matrix& writhe(int task) const { return pair_of(task).T; }
-  /// Built on demand from the compact Jacobian (allocates on the first call per pair).
+  /// d vec(T)/dq ((n_a n_b) x nq) of a pair task at the last solve(): built on demand from the
+  /// compact Jacobian (allocates on the first call per pair).
   const Matrix& writhe_jacobian(int task) const {
     const Pair& p = pair_of(task);
-    p.JT.setZero(p.n1 * p.n2, nq_);
-    for (std::size_t j = 0; j < p.cols.size(); ++j) p.JT.col(p.cols[j]) += p.Jc.col(static_cast<Index>(j));
-    return p.JT;
+    p.dT_dq_full.setZero(p.n1 * p.n2, model_.nq);
+    for (std::size_t j = 0; j < p.columns.size(); ++j) {
+      p.dT_dq_full.col(p.columns[j]) += p.dT_dq.col(static_cast<Index>(j));
+    }
+    return p.dT_dq_full;
   }
   /// The QP of the last solve() (for inspection or for another solver).
   const QpProblem<Scalar>& problem() const noexcept { return problem_; }
 
  private:
-  enum class PairKind { Tracking, Guard, Writhe };  // Writhe: only its sum is used
+  using Chain = detail::step_qp::Chain<Scalar>;
+  using Pair = detail::step_qp::Pair<Scalar>;
+  using PairKind = detail::step_qp::PairKind;
+  using WritheTask = detail::step_qp::WritheTask<Scalar>;
+  using WritheBound = detail::step_qp::WritheBound<Scalar>;
+  using KinematicRows = detail::step_qp::KinematicRows<Scalar>;
+
   enum class TaskKind { Pair, Kinematic, Writhe, Bound };
   struct Task {
     TaskKind kind;
-    int index;
+    int index;           // into model_.pairs / kinematic_tasks / writhe_tasks / writhe_bounds
     bool guard = false;  // a guard pair's task: no target, no weight (the pair may be shared)
-  };
-  struct Chain {
-    Index N = 0;
-    std::vector<int> columns;
-    Matrix3X P;
-    Matrix J;  // 3N x columns.size()
-    bool valid = false;
-    Scalar length = Scalar(0);        // chain_length(P) (far-pair rule)
-    Scalar displacement = Scalar(0);  // max over points of |J dq| (far-pair rule)
-    Vector dqc, jdq;                  // dq on the chain's columns, J dq
-  };
-  struct Pair {
-    int a = 0, b = 0;
-    PairKind kind = PairKind::Tracking;
-    Scalar weight = Scalar(1);
-    bool bounded = true;
-    Index n1 = 0, n2 = 0;
-    Matrix T, target, predicted;
-    Matrix Jc;  // (n1 n2) x (cols_a + cols_b)
-    std::vector<int> cols;  // column j of Jc is coordinate cols[j] (a's columns, then b's)
-    Vector dqc;             // dq on cols
-    mutable Matrix JT;      // (n1 n2) x nq, only for writhe_jacobian()
-    bool has_target = false;
-    bool tracked_sum = false;        // a writhe tracking task uses w (never skipped)
-    bool needs_sum = false;          // a writhe task or bound uses w and wrow
-    bool skipped = false;            // by the far-pair rule, this frame
-    bool predicted_valid = false;    // `predicted` holds last frame's T + J_T dq
-    Scalar w = Scalar(0);            // sum of T
-    RowVector wrow;                  // dw/dq = 1' J_T (1 x nq)
-    Scalar far_bound = Scalar(0);    // gli_far_bound of w when skipped
-    bool restored = false;                 // put back by the far-pair check this frame
-    Scalar box_distance = Scalar(0);
-  };
-  struct WritheTask {
-    std::vector<std::pair<int, Scalar>> terms;  // (pair index, coefficient)
-    Scalar weight = Scalar(1);
-    Scalar target = Scalar(0);
-    bool has_target = false;
-    Scalar value = Scalar(0);
-  };
-  struct WritheBound {
-    int pair = 0;
-    Scalar limit = Scalar(0.5);
-  };
-  struct Kinematic {
-    Index m = 0;
-    KinematicMode mode = KinematicMode::Hard;
-    Scalar weight = Scalar(1);
-    Matrix K;
-    Vector r;
-    bool valid = false;
   };
 
   static double seconds(Clock::time_point a, Clock::time_point b) {
@@ -641,33 +371,18 @@ class TopologyStep {
     warm_ok_ = false;
     have_prediction_ = false;
   }
-  bool valid_chain(int c) const { return c >= 0 && static_cast<std::size_t>(c) < chains_.size(); }
-  bool check_kind(int t, TaskKind kind) const {
-    if (!check_task(t)) return false;
-    const bool ok = tasks_[static_cast<std::size_t>(t)].kind == kind;
-    TOPOCOORDS_ENSURE(ok, "TopologyStep: the task is not of the kind this call needs");
-    return ok;
+  int add_task(TaskKind kind, int index, bool guard = false) {
+    tasks_.push_back(Task{kind, index, guard});
+    invalidate();
+    return static_cast<int>(tasks_.size()) - 1;
   }
-  /// The pair (a, b) or (b, a) whose sum a writhe task or bound uses: an existing pair of those
-  /// chains, else a new Writhe pair (no rows of its own).
-  int writhe_pair(int a, int b) {
-    for (std::size_t k = 0; k < pairs_.size(); ++k) {
-      const Pair& p = pairs_[k];
-      if ((p.a == a && p.b == b) || (p.a == b && p.b == a)) return static_cast<int>(k);
-    }
-    Pair p;
-    p.a = a;
-    p.b = b;
-    p.kind = PairKind::Writhe;
-    p.weight = Scalar(0);
-    p.bounded = false;
-    p.n1 = chains_[static_cast<std::size_t>(a)].N - 1;
-    p.n2 = chains_[static_cast<std::size_t>(b)].N - 1;
-    pairs_.push_back(std::move(p));
-    return static_cast<int>(pairs_.size()) - 1;
+
+  // ----- index checks: valid_* answer, check_* also report through TOPOCOORDS_ENSURE -----
+  bool valid_chain(int c) const {
+    return c >= 0 && static_cast<std::size_t>(c) < model_.chains.size();
   }
-  bool check_chain_index(int c) const {
-    const bool ok = c >= 0 && static_cast<std::size_t>(c) < chains_.size();
+  bool check_chain(int c) const {
+    const bool ok = valid_chain(c);
     TOPOCOORDS_ENSURE(ok, "TopologyStep: no such chain");
     return ok;
   }
@@ -676,71 +391,89 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "TopologyStep: no such task");
     return ok;
   }
-  bool check_pair_task(int t) const {
+  bool check_kind(int t, TaskKind kind) const {
     if (!check_task(t)) return false;
-    const bool ok = tasks_[static_cast<std::size_t>(t)].kind == TaskKind::Pair;
-    TOPOCOORDS_ENSURE(ok, "TopologyStep: not a pair task");
+    const bool ok = task_of(t).kind == kind;
+    TOPOCOORDS_ENSURE(ok, "TopologyStep: the task is not of the kind this call needs");
     return ok;
   }
   bool check_tracking_task(int t) const {
-    if (!check_pair_task(t)) return false;
-    const bool ok = !tasks_[static_cast<std::size_t>(t)].guard;
+    if (!check_kind(t, TaskKind::Pair)) return false;
+    const bool ok = !task_of(t).guard;
     TOPOCOORDS_ENSURE(ok, "TopologyStep: a guard pair has no target");
     return ok;
   }
+
+  Chain& chain(int c) { return model_.chains[static_cast<std::size_t>(c)]; }
+  Pair& pair(int k) { return model_.pairs[static_cast<std::size_t>(k)]; }
+  const Pair& pair(int k) const { return model_.pairs[static_cast<std::size_t>(k)]; }
+  const Task& task_of(int t) const { return tasks_[static_cast<std::size_t>(t)]; }
   const Pair& pair_of(int task) const {
     static const Pair empty;
-    if (!check_pair_task(task)) return empty;
-    return pairs_[static_cast<std::size_t>(tasks_[static_cast<std::size_t>(task)].index)];
+    if (!check_kind(task, TaskKind::Pair)) return empty;
+    return pair(task_of(task).index);
   }
 
-  int add_pair(int a, int b, PairKind kind, Scalar weight, bool bounded) {
-    const bool ok = check_chain_index(a) && check_chain_index(b) && a != b && weight >= Scalar(0);
-    TOPOCOORDS_ENSURE(ok, "add_pair: two different chains and a weight >= 0");
-    if (!ok) return -1;
-    // One writhe matrix per pair of chains: a guard on chains that already form a pair (either
-    // order) bounds that pair; a tracking task upgrades an untracked pair of the same order.
-    for (std::size_t k = 0; k < pairs_.size(); ++k) {
-      Pair& q = pairs_[k];
-      const bool same = q.a == a && q.b == b, swapped = q.a == b && q.b == a;
-      const bool reuse = kind == PairKind::Guard ? (same || swapped)
-                                                 : (same && q.kind != PairKind::Tracking);
-      if (!reuse) continue;
-      if (kind == PairKind::Tracking) {
-        q.kind = PairKind::Tracking;
-        q.weight = weight;
-      }
-      q.bounded = q.bounded || bounded;
-      tasks_.push_back(Task{TaskKind::Pair, static_cast<int>(k), kind == PairKind::Guard});
-      invalidate();
-      return static_cast<int>(tasks_.size()) - 1;
-    }
+  /// A new pair of chains a, b (n_a x n_b writhe matrix).
+  int new_pair(int a, int b, PairKind kind, Scalar weight, bool bounded) {
     Pair p;
     p.a = a;
     p.b = b;
     p.kind = kind;
     p.weight = weight;
     p.bounded = bounded;
-    p.n1 = chains_[static_cast<std::size_t>(a)].N - 1;
-    p.n2 = chains_[static_cast<std::size_t>(b)].N - 1;
-    pairs_.push_back(std::move(p));
-    tasks_.push_back(Task{TaskKind::Pair, static_cast<int>(pairs_.size()) - 1, kind == PairKind::Guard});
-    invalidate();
-    return static_cast<int>(tasks_.size()) - 1;
+    p.n1 = chain(a).num_points - 1;
+    p.n2 = chain(b).num_points - 1;
+    model_.pairs.push_back(std::move(p));
+    return static_cast<int>(model_.pairs.size()) - 1;
+  }
+  /// The pair whose sum a writhe task or bound uses: the existing pair of a and b (either
+  /// order), else a new WritheSumOnly pair (no rows of its own).
+  int sum_pair(int a, int b) {
+    int k = model_.find_pair(a, b);
+    if (k < 0) k = new_pair(a, b, PairKind::WritheSumOnly, Scalar(0), false);
+    pair(k).needs_sum = true;
+    return k;
+  }
+
+  /// One writhe matrix per pair of chains: a guard on chains that already form a pair (either
+  /// order) bounds that pair; a tracking task upgrades an untracked pair of the same order.
+  int add_pair(int a, int b, PairKind kind, Scalar weight, bool bounded) {
+    const bool ok = valid_chain(a) && valid_chain(b) && a != b && weight >= Scalar(0);
+    TOPOCOORDS_ENSURE(ok, "add_pair: two different chains and a weight >= 0");
+    if (!ok) return -1;
+    const bool guard = kind == PairKind::Guard;
+    int k = -1;
+    for (std::size_t i = 0; i < model_.pairs.size() && k < 0; ++i) {
+      const Pair& p = model_.pairs[i];
+      const bool same = p.a == a && p.b == b, swapped = p.a == b && p.b == a;
+      if (guard ? (same || swapped) : (same && p.kind != PairKind::Tracking)) k = static_cast<int>(i);
+    }
+    if (k < 0) {
+      k = new_pair(a, b, kind, weight, bounded);
+    } else {
+      Pair& p = pair(k);
+      if (kind == PairKind::Tracking) {
+        p.kind = PairKind::Tracking;
+        p.weight = weight;
+      }
+      p.bounded = p.bounded || bounded;
+    }
+    return add_task(TaskKind::Pair, k, guard);
   }
 
   bool inputs_valid(const Eigen::Ref<const Vector>& q) const {
-    if (q.size() != nq_ || !q.allFinite()) return false;
-    for (const Chain& c : chains_) {
+    if (q.size() != model_.nq || !q.allFinite()) return false;
+    for (const Chain& c : model_.chains) {
       if (!c.valid) return false;
     }
-    for (const Pair& p : pairs_) {
+    for (const Pair& p : model_.pairs) {
       if (p.kind == PairKind::Tracking && !p.has_target) return false;
     }
-    for (const Kinematic& k : kin_) {
+    for (const KinematicRows& k : model_.kinematic_tasks) {
       if (!k.valid) return false;
     }
-    for (const WritheTask& t : writhe_tasks_) {
+    for (const WritheTask& t : model_.writhe_tasks) {
       if (!t.has_target) return false;
     }
     const Scalar s = settings_.penetration_bound;
@@ -750,349 +483,105 @@ class TopologyStep {
   /// Sizes every buffer for the current tasks (once; no allocation afterwards).
   void shape() {
     if (shaped_) return;
-    tracking_rows_ = 0;
-    penetration_rows_ = 0;
-    hard_rows_ = 0;
-    soft_rows_ = 0;
-    for (Pair& p : pairs_) {
-      const Index r = p.n1 * p.n2;
-      // zero-filled: a pair skipped by the far-pair rule keeps these (finite) values
-      p.T.setZero(p.n1, p.n2);
-      p.predicted.setZero(p.n1, p.n2);
-      p.Jc.setZero(r, chains_[static_cast<std::size_t>(p.a)].J.cols() +
-                          chains_[static_cast<std::size_t>(p.b)].J.cols());
-      const Chain& ca = chains_[static_cast<std::size_t>(p.a)];
-      const Chain& cb = chains_[static_cast<std::size_t>(p.b)];
-      p.cols = ca.columns;
-      p.cols.insert(p.cols.end(), cb.columns.begin(), cb.columns.end());
-      p.dqc.setZero(static_cast<Index>(p.cols.size()));
-      p.wrow.setZero(nq_);
-      p.predicted_valid = false;
-      if (p.kind == PairKind::Tracking) tracking_rows_ += r;
-      if (p.bounded) penetration_rows_ += r;
-    }
-    tracking_rows_ += static_cast<Index>(writhe_tasks_.size());
-    bound_rows_ = static_cast<Index>(bounds_.size());
-    for (const Kinematic& k : kin_) {
-      if (k.mode == KinematicMode::Hard) {
-        hard_rows_ += k.m;
-      } else {
-        soft_rows_ += k.m;
-      }
-    }
-    has_hard_rows_ = hard_rows_ > 0;
-    for (Chain& c : chains_) {
-      c.dqc.setZero(c.J.cols());
-      c.jdq.setZero(3 * c.N);
-    }
-    Index maxN = 0;
-    for (const Chain& c : chains_) maxN = std::max(maxN, c.N);
-    wws_.reserve(maxN, maxN);
-    grad_.g.resize(0, 12);
-    dq_.setZero(nq_);
-    c_filled_[0] = c_filled_[1] = false;
+    model_.shape();
+    const Index n = model_.max_chain_points();
+    writhe_workspace_.reserve(n, n);
+    gradients_.g.resize(0, 12);
+    dq_.setZero(model_.nq);
+    assembly_.reset();
     shaped_ = true;
   }
 
-  /// A pair skipped by the far-pair rule: no writhe computed, its rows ignored this frame.
-  void skip_pair(Pair& p) {
-    const Chain& A = chains_[static_cast<std::size_t>(p.a)];
-    const Chain& B = chains_[static_cast<std::size_t>(p.b)];
-    p.skipped = true;
-    p.far_bound = gli_far_bound(A.length, B.length, p.box_distance);
-    ++report_.skipped_pairs;
-    report_.far_writhe_bound = std::max(report_.far_writhe_bound, p.far_bound);
-    p.T.setZero();
-    p.w = Scalar(0);
-    p.predicted_valid = false;  // Jc and wrow keep finite stale values; no row reads them
-  }
-  void evaluate_pair(Pair& p, Scalar& pred_err) {
-    const Chain& A = chains_[static_cast<std::size_t>(p.a)];
-    const Chain& B = chains_[static_cast<std::size_t>(p.b)];
-    writhe_matrix_into(A.P, B.P, p.T, wws_);
-    if (have_prediction_ && p.predicted_valid) {
-      pred_err = std::max(pred_err, (p.T - p.predicted).cwiseAbs().maxCoeff());
+  /// Writhe matrices, their gradients and compact Jacobians of every pair, the far-pair rule
+  /// first; then the writhe tasks' values.
+  void evaluate() {
+    Scalar prediction_error = Scalar(0);
+    const bool far_rule = settings_.far_distance < std::numeric_limits<Scalar>::infinity();
+    if (far_rule) {
+      for (Chain& c : model_.chains) c.length = chain_length(c.points);
     }
-    writhe_matrix_gradients_into(A.P, B.P, grad_, wws_);
-    p.Jc.setZero();
-    detail::accumulate_chain(grad_, 0, A.J, p.Jc, 0);
-    detail::accumulate_chain(grad_, 1, B.J, p.Jc, A.J.cols());
-    p.w = p.T.sum();
-    if (p.needs_sum) {  // dw/dq = 1' J_T: column sums of Jc, scattered
-      p.wrow.setZero();
-      for (std::size_t j = 0; j < p.cols.size(); ++j) p.wrow(p.cols[j]) += p.Jc.col(static_cast<Index>(j)).sum();
-    }
-  }
-  void evaluate_writhe_tasks() {
-    for (WritheTask& t : writhe_tasks_) {
-      t.value = Scalar(0);
-      for (const auto& term : t.terms) t.value += term.second * pairs_[static_cast<std::size_t>(term.first)].w;
-    }
-  }
-  /// After a solve with skipped pairs: each chain's largest point displacement |J dq| (first
-  /// order); a skipped pair whose chains could come within far_distance (box distance minus both
-  /// displacements) is put back. Returns whether any was.
-  bool restore_approached_pairs(const Vector& x) {
-    for (Chain& c : chains_) {
-      c.displacement = Scalar(0);
-      if (c.J.cols() == 0) continue;
-      for (std::size_t j = 0; j < c.columns.size(); ++j) c.dqc(static_cast<Index>(j)) = x(c.columns[j]);
-      c.jdq.noalias() = c.J * c.dqc;
-      for (Index k = 0; k < c.N; ++k) c.displacement = std::max(c.displacement, c.jdq.template segment<3>(3 * k).norm());
-    }
-    bool any = false;
-    for (Pair& p : pairs_) {
-      if (!p.skipped) continue;
-      const Scalar d = chains_[static_cast<std::size_t>(p.a)].displacement +
-                       chains_[static_cast<std::size_t>(p.b)].displacement;
-      if (!(p.box_distance - d > settings_.far_distance)) {
-        p.skipped = false;
-        p.restored = true;
-        --report_.skipped_pairs;
-        any = true;
+    for (Pair& p : model_.pairs) {
+      p.skipped = false;
+      if (far_rule && p.kind != PairKind::Tracking && !p.sum_tracked) {
+        p.box_distance = chain_box_distance(chain(p.a).points, chain(p.b).points);
+        p.skipped = p.box_distance > settings_.far_distance;
       }
-    }
-    if (any) {  // the bound over what is still skipped
-      report_.far_writhe_bound = Scalar(0);
-      for (const Pair& p : pairs_) {
-        if (p.skipped) report_.far_writhe_bound = std::max(report_.far_writhe_bound, p.far_bound);
-      }
-    }
-    return any;
-  }
-
-  /// rows [r0, r0 + Jc.rows()) of M (nq columns) = scale * Jc scattered by `cols` (J_T).
-  static void scatter_rows(const Matrix& Jc, const std::vector<int>& cols, Scalar scale, Matrix& M,
-                           Index r0) {
-    auto block = M.middleRows(r0, Jc.rows());
-    block.setZero();
-    for (std::size_t j = 0; j < cols.size(); ++j) block.col(cols[j]) += scale * Jc.col(static_cast<Index>(j));
-  }
-
-  /// Fills `p` for this frame. relaxed: hard kinematic rows become soft rows of weight
-  /// fallback_kinematic_weight.
-  void assemble(const Eigen::Ref<const Vector>& q, QpProblem<Scalar>& p, bool relaxed) {
-    const int which = relaxed ? 1 : 0;
-    const Scalar inf = std::numeric_limits<Scalar>::infinity();
-    const Index hard = relaxed ? 0 : hard_rows_;
-    const Index gram = tracking_rows_ + soft_rows_ + (relaxed ? hard_rows_ : 0);
-    p.hessian_form = QpHessianForm::DiagonalPlusGram;
-    p.d.setOnes(nq_);
-    p.J.resize(gram, nq_);
-    e_.resize(gram);
-    p.g.resize(nq_);
-    p.A.resize(hard, nq_);
-    p.b.resize(hard);
-    const Index crows = penetration_rows_ + bound_rows_;
-    if (p.C.rows() != crows || p.C.cols() != nq_ || !c_filled_[which]) {
-      p.C.setZero(crows, nq_);  // once per shape: free rows keep finite values from here on
-      c_filled_[which] = true;
-    }
-    p.l.resize(crows);
-    p.u.resize(crows);
-    p.lb.resize(nq_);
-    p.ub.resize(nq_);
-    Index gr = 0, ar = 0, cr = 0;
-    const Scalar s = settings_.penetration_bound;
-    const Scalar step = settings_.max_step;
-    Index dropped = 0;
-    for (Pair& pr : pairs_) {
-      const Index r = pr.n1 * pr.n2;
-      if (pr.kind == PairKind::Tracking) {
-        const Scalar sw = std::sqrt(pr.weight);
-        scatter_rows(pr.Jc, pr.cols, sw, p.J, gr);
-        for (Index j = 0; j < pr.n2; ++j) {
-          for (Index i = 0; i < pr.n1; ++i) {
-            e_(gr + i + pr.n1 * j) = sw * (pr.T(i, j) - pr.target(i, j));
-          }
-        }
-        gr += r;
-      }
-      if (pr.bounded && pr.skipped) {
-        // far-pair rule: free rows (infinite bounds), not read by the solver; C keeps finite
-        // stale values there
-        p.l.segment(cr, r).setConstant(-inf);
-        p.u.segment(cr, r).setConstant(inf);
-        dropped += r;
-        cr += r;
-      } else if (pr.bounded) {
-        for (Index j = 0; j < pr.n2; ++j) {
-          for (Index i = 0; i < pr.n1; ++i) {
-            const Index k = i + pr.n1 * j, row = cr + k;
-            const Scalar t = pr.T(i, j);
-            const Scalar bound = std::max(s, std::abs(t));  // the relaxation rule
-            bool drop = false;
-            if (settings_.drop_inactive_rows && step < inf) {
-              // |(J_T dq)_k| <= |Jc row k|_1 max_step (>= the merged row's 1-norm when chains
-              // share coordinates: conservative); 1.01: margin for the solver's feasibility
-              // tolerance on the trust region.
-              const Scalar reach = pr.Jc.row(k).cwiseAbs().sum() * step * Scalar(1.01);
-              drop = std::abs(t) + reach < s;
-            }
-            if (drop) {  // a free row: C keeps finite stale values, never read
-              p.l(row) = -inf;
-              p.u(row) = inf;
-              ++dropped;
-            } else {
-              p.C.row(row).setZero();
-              for (std::size_t c = 0; c < pr.cols.size(); ++c) p.C(row, pr.cols[c]) += pr.Jc(k, static_cast<Index>(c));
-              p.l(row) = -bound - t;
-              p.u(row) = bound - t;
-            }
-          }
-        }
-        cr += r;
-      }
-    }
-    // Writhe bounds (tangle avoidance): |w + wrow dq| <= max(limit, |w|), same drop rule.
-    for (const WritheBound& wb : bounds_) {
-      const Pair& pr = pairs_[static_cast<std::size_t>(wb.pair)];
-      bool drop = pr.skipped;
-      if (!pr.skipped) {
-        p.C.row(cr) = pr.wrow;
-        if (settings_.drop_inactive_rows && step < inf) {
-          const Scalar reach = pr.wrow.cwiseAbs().sum() * step * Scalar(1.01);
-          drop = std::abs(pr.w) + reach < wb.limit;
-        }
+      if (p.skipped) {
+        detail::step_qp::skip_pair(model_, p, report_);
       } else {
-        p.C.row(cr).setZero();
-      }
-      if (drop) {
-        p.l(cr) = -inf;
-        p.u(cr) = inf;
-        ++dropped;
-      } else {
-        const Scalar bound = std::max(wb.limit, std::abs(pr.w));
-        p.l(cr) = -bound - pr.w;
-        p.u(cr) = bound - pr.w;
-      }
-      ++cr;
-    }
-    // Writhe tracking rows: sqrt(weight) (sum_k c_k wrow_k) dq ~ -sqrt(weight) (value - target).
-    for (const WritheTask& t : writhe_tasks_) {
-      const Scalar sw = std::sqrt(t.weight);
-      p.J.row(gr).setZero();
-      for (const auto& term : t.terms) {
-        p.J.row(gr) += (sw * term.second) * pairs_[static_cast<std::size_t>(term.first)].wrow;
-      }
-      e_(gr) = sw * (t.value - t.target);
-      ++gr;
-    }
-    for (const Kinematic& k : kin_) {
-      const bool as_hard = k.mode == KinematicMode::Hard && !relaxed;
-      if (as_hard) {
-        p.A.middleRows(ar, k.m) = k.K;
-        p.b.segment(ar, k.m) = k.r;
-        ar += k.m;
-      } else {
-        const Scalar w =
-            k.mode == KinematicMode::Hard ? settings_.fallback_kinematic_weight : k.weight;
-        const Scalar sw = std::sqrt(w);
-        p.J.middleRows(gr, k.m) = sw * k.K;
-        e_.segment(gr, k.m) = -sw * k.r;
-        gr += k.m;
+        detail::step_qp::evaluate_pair(model_, p, have_prediction_, writhe_workspace_, gradients_,
+                                       prediction_error);
       }
     }
-    // g = G' e (H = I + G'G, the 1/2-scaled objective of eq. (9) with delta eliminated).
-    p.g.noalias() = p.J.transpose() * e_;
-    const bool limits = lo_.size() == nq_ && hi_.size() == nq_;
-    for (Index i = 0; i < nq_; ++i) {
-      Scalar lo = -step, hi = step;
-      if (limits) {
-        lo = std::max(lo, lo_(i) - q(i));
-        hi = std::min(hi, hi_(i) - q(i));
-      }
-      p.lb(i) = std::min(lo, Scalar(0));  // a joint outside its limits may not go further out
-      p.ub(i) = std::max(hi, Scalar(0));
-    }
-    report_.penetration_rows = crows - dropped;
-    report_.dropped_rows = dropped;
+    detail::step_qp::evaluate_writhe_tasks(model_);
+    report_.prediction_error =
+        have_prediction_ ? prediction_error : std::numeric_limits<Scalar>::quiet_NaN();
+    solved_once_ = true;
   }
 
-  void finish_report(const QpResult<Scalar>& r, bool solved) {
-    const Scalar inf = std::numeric_limits<Scalar>::infinity();
-    Scalar track = 0, pred_track = 0, excess = -inf;
-    const Scalar s = settings_.penetration_bound;
-    for (Pair& p : pairs_) {
-      if (p.skipped) continue;
-      // predicted = T + J_T dq, reshaped column-major.
-      Eigen::Map<Vector> pred(p.predicted.data(), p.n1 * p.n2);
-      for (std::size_t j = 0; j < p.cols.size(); ++j) p.dqc(static_cast<Index>(j)) = dq_(p.cols[j]);
-      pred.noalias() = p.Jc * p.dqc;
-      p.predicted += p.T;
-      p.predicted_valid = solved;
-      for (Index j = 0; j < p.n2; ++j) {
-        for (Index i = 0; i < p.n1; ++i) {
-          const Scalar lin = p.predicted(i, j);
-          if (p.kind == PairKind::Tracking) {
-            track = std::max(track, std::abs(p.T(i, j) - p.target(i, j)));
-            pred_track = std::max(pred_track, std::abs(lin - p.target(i, j)));
-          }
-          if (p.bounded) {
-            excess = std::max(excess, std::abs(lin) - std::max(s, std::abs(p.T(i, j))));
-          }
-        }
+  /// The QP with the hard rows; if it fails and there are hard rows, the QP with them soft
+  /// (KinematicsRelaxed); with the far-pair rule, solved again (at most twice) with the pairs the
+  /// step would bring within far_distance put back. `used` is the result that gave dq.
+  bool solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q, const QpResult<Scalar>*& used) {
+    bool solved = false;
+    used = &result_;
+    for (int round = 0;; ++round) {
+      const auto ta = Clock::now();
+      assembly_.assemble(model_, settings_, q, problem_, false);
+      note_rows();
+      const auto tb = Clock::now();
+      const QpStart start = settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold;
+      const QpStatus status = qp_solve_into(solver_, problem_, settings_.qp, result_, start);
+      report_.qp_status = status;
+      report_.qp_status_hard = status;
+      report_.qp_iterations += result_.iterations;
+      warm_ok_ = status == QpStatus::Solved;
+      solved = status == QpStatus::Solved && result_.x.allFinite();
+      used = &result_;
+      report_.status = StepStatus::Solved;
+      if (!solved && model_.hard_rows > 0) {
+        assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
+        note_rows();
+        const QpStatus relaxed = qp_solve_into(solver_, relaxed_problem_, settings_.qp, relaxed_result_);
+        report_.qp_status = relaxed;
+        report_.qp_iterations += relaxed_result_.iterations;
+        solved = relaxed == QpStatus::Solved && relaxed_result_.x.allFinite();
+        used = &relaxed_result_;
+        report_.status = StepStatus::KinematicsRelaxed;
       }
-    }
-    report_.tracking_error = track;
-    report_.predicted_tracking_error = pred_track;
-    report_.penetration_excess = excess == -inf ? Scalar(0) : excess;
-    Scalar kres = 0;
-    for (const Kinematic& k : kin_) {
-      if (k.mode == KinematicMode::Hard) {
-        for (Index i = 0; i < k.m; ++i)
-          kres = std::max(kres, std::abs(k.K.row(i).dot(dq_) - k.r(i)));
+      const auto tc = Clock::now();
+      report_.time_assemble += seconds(ta, tb);
+      report_.time_qp += seconds(tb, tc);
+      if (!solved || report_.skipped_pairs == 0 || round >= 2) break;
+      if (!detail::step_qp::restore_approached_pairs(model_, used->x, settings_.far_distance, report_)) break;
+      ++report_.far_resolves;
+      Scalar ignored = Scalar(0);
+      for (Pair& p : model_.pairs) {
+        if (!p.restored) continue;
+        detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
+        p.restored = false;
       }
+      detail::step_qp::evaluate_writhe_tasks(model_);
     }
-    report_.kinematic_residual = kres;
-    Scalar wtrack = 0, wpred = 0, wexcess = -inf;
-    for (const WritheTask& t : writhe_tasks_) {
-      if (t.weight == Scalar(0)) continue;
-      Scalar lin = t.value;
-      for (const auto& term : t.terms) {
-        lin += term.second * pairs_[static_cast<std::size_t>(term.first)].wrow.dot(dq_);
-      }
-      wtrack = std::max(wtrack, std::abs(t.value - t.target));
-      wpred = std::max(wpred, std::abs(lin - t.target));
-    }
-    for (const WritheBound& wb : bounds_) {
-      const Pair& pr = pairs_[static_cast<std::size_t>(wb.pair)];
-      if (pr.skipped) continue;
-      const Scalar lin = pr.w + pr.wrow.dot(dq_);
-      wexcess = std::max(wexcess, std::abs(lin) - std::max(wb.limit, std::abs(pr.w)));
-    }
-    report_.writhe_tracking_error = wtrack;
-    report_.predicted_writhe_tracking_error = wpred;
-    report_.writhe_bound_excess = wexcess == -inf ? Scalar(0) : wexcess;
-    if (solved) {
-      for (const QpActiveConstraint& a : r.active_set) {
-        if (a.kind == QpConstraintKind::Inequality) ++report_.active_penetration;
-        if (a.kind == QpConstraintKind::Bound) ++report_.active_bounds;
-      }
-    }
-    have_prediction_ = solved;
+    return solved;
+  }
+  void note_rows() {
+    report_.penetration_rows = assembly_.live_rows();
+    report_.dropped_rows = assembly_.dropped_rows();
   }
 
-  Index nq_ = 0;
   Solver solver_;
   StepSettings<Scalar> settings_;
-  std::vector<Chain> chains_;
-  std::vector<Pair> pairs_;
-  std::vector<Kinematic> kin_;
+  detail::step_qp::StepModel<Scalar> model_;
   std::vector<Task> tasks_;
-  Vector lo_, hi_;
+  detail::step_qp::StepQpAssembly<Scalar> assembly_;
 
-  bool shaped_ = false, warm_ok_ = false, have_prediction_ = false, has_hard_rows_ = false;
-  Index tracking_rows_ = 0, penetration_rows_ = 0, hard_rows_ = 0, soft_rows_ = 0, bound_rows_ = 0;
-  bool solved_once_ = false;
-  bool c_filled_[2] = {false, false};
-  std::vector<WritheTask> writhe_tasks_;
-  std::vector<WritheBound> bounds_;
-  WritheWorkspace<Scalar> wws_;
-  WritheGradients<Scalar> grad_;
-  QpProblem<Scalar> problem_, fallback_;
-  QpResult<Scalar> result_, fallback_result_;
-  Vector e_, dq_;
+  bool shaped_ = false, warm_ok_ = false, have_prediction_ = false, solved_once_ = false;
+  WritheWorkspace<Scalar> writhe_workspace_;
+  WritheGradients<Scalar> gradients_;
+  QpProblem<Scalar> problem_, relaxed_problem_;
+  QpResult<Scalar> result_, relaxed_result_;
+  Vector dq_;
   StepReport<Scalar> report_;
 };
 
