@@ -40,3 +40,11 @@ foreach(_src IN LISTS _tc_test_sources)
   target_compile_definitions(${_name} PRIVATE TOPOCOORDS_ENABLE_ENSURE=1)
   catch_discover_tests(${_name} TEST_PREFIX "${_name}:" PROPERTIES TIMEOUT 600)
 endforeach()
+
+# test_bvh tests the examples' BVH reader (examples/common/bvh.hpp) and the shipped clip; it
+# finds the clip through this definition, never through a relative path.
+if(TARGET test_bvh)
+  target_include_directories(test_bvh PRIVATE "${PROJECT_SOURCE_DIR}/examples")
+  target_compile_definitions(test_bvh PRIVATE
+    TOPOCOORDS_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
+endif()
