@@ -40,3 +40,9 @@ foreach(_src IN LISTS _tc_test_sources)
   target_compile_definitions(${_name} PRIVATE TOPOCOORDS_ENABLE_ENSURE=1)
   catch_discover_tests(${_name} TEST_PREFIX "${_name}:" PROPERTIES TIMEOUT 600)
 endforeach()
+
+# tools/viewer.html and the sidecar writer of the examples (label "viewer"); the browser test
+# only where chromium is found.
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/viewer/CMakeLists.txt")
+  add_subdirectory(viewer)
+endif()
