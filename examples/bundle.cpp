@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/step.hpp"
@@ -198,6 +199,15 @@ int main(int argc, char** argv) {
   }
   if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
     std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+    return 1;
+  }
+  if (!opt.frames_path.empty() &&
+      !topocoords_examples::write_frames_sidecar(
+          opt.frames_path,
+          topocoords_examples::sidecar_for(
+              motion, "bundle", {"C", "bundle 0", "bundle 1", "bundle 2", "avoid 0", "avoid 1"},
+              {{0, 1}, {0, 2}, {0, 3}, {0, 4}, {0, 5}}))) {
+    std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
     return 1;
   }
   if (!opt.svg_path.empty()) {

@@ -55,6 +55,7 @@
 #include <Eigen/Geometry>
 
 #include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/chain.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/interpolate.hpp"
@@ -336,6 +337,17 @@ int main(int argc, char** argv) {
     }
     if (!arms.write_frames_csv(opt.frames_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+      return 1;
+    }
+    ex::SidecarInfo side = ex::sidecar_for(
+        arms, "crossing_arms: joint space (chains 0, 1), topology space (2, 3)",
+        {"joint: left arm", "joint: right arm", "topology: left arm", "topology: right arm",
+         "torso"},
+        {{0, 1}, {2, 3}}, {false, false, false, false, true});
+    side.writhe[0].name = "left / right, joint space";
+    side.writhe[1].name = "left / right, topology space";
+    if (!ex::write_frames_sidecar(opt.frames_path, side)) {
+      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
       return 1;
     }
     if (!opt.quiet) std::printf("wrote %s\n", opt.frames_path.c_str());

@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/step.hpp"
@@ -183,6 +184,16 @@ int main(int argc, char** argv) {
   if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
     std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
     return 1;
+  }
+  if (!opt.frames_path.empty()) {
+    std::vector<std::string> names;
+    for (int i = 0; i < kLegs; ++i) names.push_back("leg " + std::to_string(i));
+    if (!topocoords_examples::write_frames_sidecar(
+            opt.frames_path,
+            topocoords_examples::sidecar_for(motion, "octopus", names, {{0, 1}}))) {
+      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
+      return 1;
+    }
   }
   if (!opt.svg_path.empty()) {
     topocoords_examples::SvgOptions so;

@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/loops.hpp"
@@ -177,6 +178,14 @@ int main(int argc, char** argv) {
   }
   if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
     std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+    return 1;
+  }
+  if (!opt.frames_path.empty() &&
+      !topocoords_examples::write_frames_sidecar(
+          opt.frames_path, topocoords_examples::sidecar_for(
+                               motion, "through_rings", {"arm", "ring 0", "ring 1", "ring 2"},
+                               {{0, 1}, {0, 2}, {0, 3}}, {false, true, true, true}))) {
+    std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
     return 1;
   }
   if (!opt.svg_path.empty()) {

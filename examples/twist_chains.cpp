@@ -49,6 +49,7 @@
 #include <Eigen/Core>
 
 #include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/chain.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
@@ -316,6 +317,11 @@ int main(int argc, char** argv) {
   if (!opt.frames_path.empty()) {
     if (!all.write_frames_csv(opt.frames_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+      return 1;
+    }
+    if (!ex::write_frames_sidecar(opt.frames_path, ex::sidecar_for(all, "twist_chains",
+                                                                   {"chain 1", "chain 2"}, {{0, 1}}))) {
+      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
       return 1;
     }
     if (!opt.quiet) std::printf("wrote %s\n", opt.frames_path.c_str());

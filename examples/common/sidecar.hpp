@@ -8,6 +8,7 @@
 //   info.rigid = {false, true};                        // optional (empty: none rigid)
 //   info.writhe.push_back(ex::writhe_series(motion, 0, 1, "arm / ring 0"));
 //   ex::write_frames_sidecar(csv_path, info);          // writes csv_path + ".json"
+//   ex::sidecar_for(motion, "title", names, {{0, 1}}, rigid)   // the same in one call
 //
 // JSON is written by hand: strings escaped (", \, control characters), numbers that read back
 // exactly (at most 17 digits), NaN and infinities as null.
@@ -49,8 +50,7 @@ struct SidecarInfo {
 
 /// The writhe of chains a and b in every frame of m (topocoords::writhe); NaN in frames that
 /// lack either chain.
-inline WritheSeries writhe_series(const Motion& m, std::size_t a, std::size_t b,
-                                  std::string name) {
+inline WritheSeries writhe_series(const Motion& m, std::size_t a, std::size_t b, std::string name) {
   WritheSeries s;
   s.name = std::move(name);
   s.chain_a = static_cast<long>(a);
@@ -63,6 +63,26 @@ inline WritheSeries writhe_series(const Motion& m, std::size_t a, std::size_t b,
   return s;
 }
 
+/// The usual sidecar of an example: a title, the chain names (their count is m's chain count),
+/// optional rigid flags, and the writhe over m's frames of each listed chain pair, named
+/// "name a / name b".
+inline SidecarInfo sidecar_for(const Motion& m, std::string title, std::vector<std::string> names,
+                               const std::vector<std::pair<std::size_t, std::size_t>>& pairs,
+                               std::vector<bool> rigid = {}) {
+  SidecarInfo info;
+  info.title = std::move(title);
+  info.chain_names = std::move(names);
+  info.rigid = std::move(rigid);
+  for (const auto& p : pairs) {
+    const auto name = [&](std::size_t c) {
+      return c < info.chain_names.size() ? info.chain_names[c] : "chain " + std::to_string(c);
+    };
+    info.writhe.push_back(
+        writhe_series(m, p.first, p.second, name(p.first) + " / " + name(p.second)));
+  }
+  return info;
+}
+
 namespace detail_sidecar {
 
 /// s as a JSON string literal (UTF-8 passes through; control characters as \u00XX).
@@ -71,13 +91,27 @@ inline std::string json_string(const std::string& s) {
   for (const char ch : s) {
     const auto u = static_cast<unsigned char>(ch);
     switch (ch) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      case '\b': out += "\\b"; break;
-      case '\f': out += "\\f"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\r':
+        out += "\\r";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
+      case '\b':
+        out += "\\b";
+        break;
+      case '\f':
+        out += "\\f";
+        break;
       default:
         if (u < 0x20) {
           char buf[8];

@@ -117,6 +117,10 @@ class Browser:
     def navigate(self, url, ready_expression, timeout=None):
         """Loads url and polls ready_expression until it is truthy; returns its value."""
         self.call("Page.navigate", {"url": url})
+        return self.navigate_wait(ready_expression, timeout, url)
+
+    def navigate_wait(self, ready_expression, timeout=None, what="the page"):
+        """Polls ready_expression until it is truthy; returns its value."""
         deadline = time.monotonic() + (timeout or self.timeout)
         while True:
             try:
@@ -126,8 +130,14 @@ class Browser:
             if value:
                 return value
             if time.monotonic() > deadline:
-                raise BrowserError("page not ready: %s" % url)
+                raise BrowserError("not ready: %s" % what)
             time.sleep(0.02)
+
+    def set_files(self, selector, paths):
+        """Chooses files in the <input type=file> matching selector, as the user would."""
+        root = self.call("DOM.getDocument", {"depth": 0})["root"]["nodeId"]
+        node = self.call("DOM.querySelector", {"nodeId": root, "selector": selector})["nodeId"]
+        self.call("DOM.setFileInputFiles", {"nodeId": node, "files": list(paths)})
 
     def screenshot(self):
         """The viewport as a decoded image (see read_png)."""

@@ -46,8 +46,8 @@ TEST_CASE("sidecar: the exact text of a small sidecar") {
 }
 
 TEST_CASE("sidecar: strings are escaped, numbers read back exactly") {
-  CHECK(ex::detail_sidecar::json_string("a\"b\\c\nd\te\x01" "f\x1f") ==
-        "\"a\\\"b\\\\c\\nd\\te\\u0001f\\u001f\"");
+  CHECK(ex::detail_sidecar::json_string("a\"b\\c\nd\te\x01"
+                                        "f\x1f") == "\"a\\\"b\\\\c\\nd\\te\\u0001f\\u001f\"");
   CHECK(ex::detail_sidecar::json_string("ring \xc3\xa9") == "\"ring \xc3\xa9\"");  // UTF-8 as is
   for (const double x : {1.0 / 3.0, 0.1 + 0.2, -2.5e-17, 1e308, 5e-324, 123456789.0}) {
     const std::string t = ex::detail_sidecar::json_number(x);

@@ -19,6 +19,7 @@ import shutil
 import sys
 import tempfile
 import time
+import traceback
 import urllib.parse
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -168,8 +169,14 @@ def main():
         print("cannot start chromium (%s): %s" % (args.chromium, e))
         return 1
     try:
+        def no_script_error(what):
+            err = browser.evaluate("document.documentElement.dataset.jsError || null")
+            check(err is None, "%s: no script error (%s)" % (what, err))
+
         def open_page(u):
-            return json.loads(browser.navigate(u, READY))
+            probe = json.loads(browser.navigate(u, READY))
+            no_script_error(urllib.parse.unquote(u.split("?", 1)[-1]))
+            return probe
 
         def text_of(id_):
             return browser.evaluate("(e => e && !e.hidden && e.offsetHeight > 0 ? e.textContent : null)"
@@ -267,6 +274,33 @@ def main():
         pempty = json.loads(browser.navigate("file://" + urllib.parse.quote(viewer), READY))
         check(pempty.get("status") == "empty" and text_of("hint") is not None, "no csv=: the hint is shown")
 
+        # -- 6b. the mouse and the keys: orbit, zoom, step, play / pause ---------------------
+        pi = open_page(url(good, frame=1))
+        probe = lambda: json.loads(browser.evaluate("document.getElementById('probe').textContent"))
+        mouse = lambda kind, x, y, **kw: browser.call("Input.dispatchMouseEvent", dict(
+            {"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1}, **kw))
+        mouse("mousePressed", 280, 200, buttons=1)
+        mouse("mouseMoved", 330, 220, buttons=1)
+        mouse("mouseReleased", 330, 220, buttons=0)
+        pd = probe()
+        check(abs(pd["view"]["yaw"] - (30 - 0.4 * 50)) < 1e-9 and abs(pd["view"]["pitch"] - (20 + 0.4 * 20)) < 1e-9,
+              "drag orbits: yaw %s pitch %s" % (pd["view"]["yaw"], pd["view"]["pitch"]))
+        browser.call("Input.dispatchMouseEvent", {"type": "mouseWheel", "x": 280, "y": 200, "deltaX": 0, "deltaY": -200})
+        pw2 = probe()
+        check(pw2["view"]["zoom"] > 1.2, "the wheel zooms in: %s" % pw2["view"]["zoom"])
+        key = lambda k, code: [browser.call("Input.dispatchKeyEvent", {"type": t, "key": k, "code": code})
+                               for t in ("keyDown", "keyUp")]
+        key("ArrowRight", "ArrowRight")
+        check(probe()["frame"] == 2, "right arrow steps to frame 2")
+        key("r", "KeyR")
+        pr = probe()
+        check(pr["view"] == dict(pi["view"], yaw=30, pitch=20, zoom=1), "r resets the view: %s" % pr["view"])
+        key(" ", "Space")
+        time.sleep(0.25)  # 1/30 s a frame: several frames
+        key(" ", "Space")
+        check(probe()["frame"] != 2, "space plays, space pauses: frame %s" % probe()["frame"])
+        no_script_error("mouse and keys")
+
         # -- 7. 100k rows -----------------------------------------------------------------------
         t = time.monotonic()
         pbig = open_page(url(big, frame=500))
@@ -276,17 +310,35 @@ def main():
         timings["big_parse_ms"] = pbig.get("parse_ms")
         timings["big_load_ms"] = pbig.get("load_ms")
         check((pbig.get("load_ms") or 1e9) < 2000, "100k rows: read + parse + first frame in %s ms (< 2000)" % pbig.get("load_ms"))
-    except BrowserError as e:
-        check(False, "browser: %s" % e)
+
+        # -- 8. the file picker: the CSV and its sidecar chosen together ------------------------
+        browser.navigate("file://" + urllib.parse.quote(viewer) + "?frame=3", READY)
+        browser.evaluate("document.documentElement.dataset.status = 'picking'")
+        browser.set_files("#file", [with_side, with_side + ".json"])
+        pp = json.loads(browser.navigate_wait(READY))
+        check(pp.get("status") == "ready" and pp.get("names") == ps.get("names") and pp.get("frame") == 3,
+              "file picker: CSV + sidecar shown at frame 3: %s %s" % (pp.get("status"), pp.get("names")))
+        check(pp.get("points") == ps.get("points"), "file picker: the same drawing as ?csv=")
+        browser.evaluate("document.documentElement.dataset.status = 'picking'")
+        browser.set_files("#file", [big])
+        pq = json.loads(browser.navigate_wait(READY))
+        timings["big_picker_ms"] = pq.get("load_ms")
+        check(pq.get("status") == "ready" and pq.get("rows") == 100000 and (pq.get("load_ms") or 1e9) < 2000,
+              "file picker: 100k rows in %s ms (< 2000)" % pq.get("load_ms"))
+        no_script_error("file picker")
+    except Exception as e:  # a missing probe field, a browser timeout: the test stops there
+        traceback.print_exc()
+        check(False, "test stopped: %s: %s" % (type(e).__name__, e))
     finally:
         browser.close()
         if not args.work:
             shutil.rmtree(work, ignore_errors=True)
     timings["total"] = time.monotonic() - t_start
     print("viewer test: %d checks passed, %d failed; chromium start %.1f s; 100k rows: parse %s ms, "
-          "load %s ms (page), %.2f s (navigation); total %.1f s"
+          "load %s ms (page), %.2f s (navigation), %s ms (file picker); total %.1f s"
           % (checks.passed, len(checks.failures), timings.get("start", 0), _ms(timings.get("big_parse_ms")),
-             _ms(timings.get("big_load_ms")), timings.get("big_wall", 0), timings["total"]))
+             _ms(timings.get("big_load_ms")), timings.get("big_wall", 0), _ms(timings.get("big_picker_ms")),
+             timings["total"]))
     return 1 if checks.failures else 0
 
 
