@@ -61,6 +61,13 @@ class Browser:
         self._buf = b""
         self._next_id = 0
         self.session = None
+        try:
+            self._attach(width, height, timeout)
+        except BaseException:
+            self.close()  # no stray browser or profile when the start fails
+            raise
+
+    def _attach(self, width, height, timeout):
         page = None
         deadline = time.monotonic() + timeout
         while page is None:
