@@ -48,3 +48,7 @@ if(TARGET test_bvh)
   target_compile_definitions(test_bvh PRIVATE
     TOPOCOORDS_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
 endif()
+
+# tools/viewer.html and the sidecar writer of the examples (label "viewer"); the browser test
+# only where chromium is found.
+add_subdirectory(viewer)
