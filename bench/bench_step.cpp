@@ -12,9 +12,14 @@
 //               against the defender's head-to-hand path of the same side, both tracked; all
 //               four feet held; guards: attacker arms against the defender's torso.
 //                                                                            Target <= 300 us.
+// Every scene runs as the step's defaults have it — the distance guard on every named pair and
+// each step certified on the linear prediction — and, as the baseline in the same binary,
+// `_unguarded` (guard and certification off: the step before the contact-safety issue);
+// human42_fk_certified certifies on the real forward kinematics (solve(q, points_at)).
 // Baseline in the same run: FK_only (forward kinematics and the point / foot Jacobians alone).
-// Counters (per frame, averaged): writhe_us (writhe matrices, gradients, chain rule), qp_us
-// (the solver), assemble_us, qp_iters; frames (kIsRate).
+// Counters (per frame, averaged): writhe_us (writhe matrices, gradients, chain rule, the guard's
+// distances), qp_us (the solver, every solve of the frame), assemble_us, qp_iters, guard_rows,
+// resolves (certification re-solves + guard re-solves), backtracks; frames (kIsRate).
 #if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #pragma GCC diagnostic ignored "-Warray-bounds"  // the same false positive, in point_jacobian_into
@@ -122,6 +127,9 @@ struct Scene {
     }
   }
 
+  bool fk_certified = false;  // certify on forward kinematics (solve(q, points_at))
+  KinematicState<double> trial_ks;
+
   /// One frame: kinematics, the step's inputs, the step.
   const VecX& frame(const VecX& q) {
     topocoords::forward_kinematics_into(tree, q, ks);
@@ -133,7 +141,13 @@ struct Scene {
     }
     kinematic_rows();
     if (feet_task >= 0) step.set_kinematic_rows(feet_task, K, r);
-    return step.solve(q);
+    if (!fk_certified) return step.solve(q);
+    return step.solve(q, [this](const VecX& trial, std::vector<Eigen::Matrix3Xd>& points) {
+      topocoords::forward_kinematics_into(tree, trial, trial_ks);
+      for (const ChainSlot& c : chains) {
+        if (!c.constant) topocoords::chain_points_into(trial_ks, c.chain, points[static_cast<std::size_t>(c.id)]);
+      }
+    });
   }
   void kinematic_rows() {
     for (std::size_t f = 0; f < foot_links.size(); ++f) {
@@ -260,9 +274,16 @@ Scene bundle() {
   return s;
 }
 
+Scene unguarded(Scene s) {
+  s.step.settings().guard.enabled = false;
+  s.step.settings().certify.enabled = false;
+  return s;
+}
+
 void run(benchmark::State& state, Scene s) {
   VecX q = s.q0;
   double writhe = 0, qp = 0, assemble = 0, iters = 0, frames = 0, failed = 0;
+  double guard_rows = 0, resolves = 0, backtracks = 0;
   for (auto _ : state) {
     const VecX& dq = s.frame(q);
     benchmark::DoNotOptimize(dq.data());
@@ -272,6 +293,9 @@ void run(benchmark::State& state, Scene s) {
     assemble += rep.time_assemble;
     iters += rep.qp_iterations;
     failed += rep.status == topocoords::StepStatus::Solved ? 0 : 1;
+    guard_rows += static_cast<double>(rep.guard_rows);
+    resolves += rep.certify_resolves + rep.guard_resolves;
+    backtracks += rep.backtracks;
     frames += 1;
     q += dq;
     if (static_cast<long>(frames) % 200 == 0) q = s.q0;  // keep the pose moving
@@ -282,6 +306,9 @@ void run(benchmark::State& state, Scene s) {
   state.counters["qp_us"] = 1e6 * qp / f;
   state.counters["qp_iters"] = iters / f;
   state.counters["not_solved"] = failed / f;
+  state.counters["guard_rows"] = guard_rows / f;
+  state.counters["resolves"] = resolves / f;
+  state.counters["backtracks"] = backtracks / f;
   state.counters["nq"] = static_cast<double>(s.tree.num_coordinates());
   state.counters["pen_rows"] = static_cast<double>(s.step.problem().C.rows());
   state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
@@ -305,6 +332,14 @@ void run_fk(benchmark::State& state, Scene s) {
 }
 
 void BM_Step_human42(benchmark::State& state) { run(state, human42()); }
+void BM_Step_human42_unguarded(benchmark::State& state) { run(state, unguarded(human42())); }
+void BM_Step_human42_fk_certified(benchmark::State& state) {
+  Scene s = human42();
+  s.fk_certified = true;
+  run(state, std::move(s));
+}
+void BM_Step_two_humans_unguarded(benchmark::State& state) { run(state, unguarded(two_humans())); }
+void BM_Step_octopus288_unguarded(benchmark::State& state) { run(state, unguarded(octopus288(true))); }
 /// The same frames solved from a cold start (no warm start of the QP's active set).
 void BM_Step_human42_cold(benchmark::State& state) {
   Scene s = human42();
@@ -320,9 +355,13 @@ void BM_FK_only_human42(benchmark::State& state) { run_fk(state, human42()); }
 void BM_FK_only_two_humans(benchmark::State& state) { run_fk(state, two_humans()); }
 
 BENCHMARK(BM_Step_human42)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_human42_unguarded)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_human42_fk_certified)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_two_humans)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_two_humans_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_human42_cold)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_octopus288_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);

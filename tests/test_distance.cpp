@@ -218,3 +218,109 @@ TEST_CASE("segment_distance: float, long double and AutoDiff", "[distance][scala
   const AD nan_in(std::numeric_limits<double>::quiet_NaN(), 2, 0);
   CHECK(std::isnan(segment_distance(VA(nan_in, AD(0), AD(0)), a1, b0, b1).value()));
 }
+
+TEST_CASE("segment_closest_points: the points realise the distance; defined choices where not unique", "[distance]") {
+  std::mt19937_64 rng(21);
+  for (int k = 0; k < 2000; ++k) {
+    const V a0 = random_point(rng, 1), a1 = random_point(rng, 1);
+    const V b0 = random_point(rng, 1), b1 = random_point(rng, 1);
+    const auto cp = topocoords::segment_closest_points(a0, a1, b0, b1);
+    CAPTURE(k);
+    REQUIRE(cp.s >= 0);
+    REQUIRE(cp.s <= 1);
+    REQUIRE(cp.t >= 0);
+    REQUIRE(cp.t <= 1);
+    const double realised = ((a0 + cp.s * (a1 - a0)) - (b0 + cp.t * (b1 - b0))).norm();
+    CHECK(std::abs(realised - cp.distance) <= 1e-12);
+    CHECK(cp.distance == segment_distance(a0, a1, b0, b1));
+    CHECK(std::abs(cp.distance - oracle_distance(a0, a1, b0, b1)) <= 1e-12);
+  }
+  // parallel, overlapping on [0.5, 1] of the first: the midpoint of the overlap
+  const auto par = topocoords::segment_closest_points(V(0, 0, 0), V(2, 0, 0), V(1, 1, 0), V(3, 1, 0));
+  CHECK(par.s == Approx(0.75));
+  CHECK(par.t == Approx(0.25));
+  CHECK(par.distance == Approx(1.0));
+  // crossing: unique point, distance 0
+  const auto x = topocoords::segment_closest_points(V(-1, 0, 0), V(1, 0, 0), V(0, -1, 0), V(0, 1, 0));
+  CHECK(x.distance == 0);
+  CHECK(x.s == Approx(0.5));
+  CHECK(x.t == Approx(0.5));
+  // non-finite input: NaN
+  const auto bad = topocoords::segment_closest_points(V(std::nan(""), 0, 0), V(1, 0, 0), V(0, 0, 0), V(0, 1, 0));
+  CHECK(std::isnan(bad.distance));
+}
+
+namespace {
+// The distance of two moving chains at tau (points interpolated linearly), by chain_distance.
+double distance_at(const Eigen::Matrix3Xd& P0, const Eigen::Matrix3Xd& P1, const Eigen::Matrix3Xd& Q0,
+                   const Eigen::Matrix3Xd& Q1, double tau) {
+  return chain_distance(Eigen::Matrix3Xd(P0 + tau * (P1 - P0)), Eigen::Matrix3Xd(Q0 + tau * (Q1 - Q0)));
+}
+}  // namespace
+
+TEST_CASE("swept_contact: certified lower bound against dense sampling, known crossings, pruning", "[distance][swept]") {
+  // A segment sweeping through another: minimum 0 at the crossing time.
+  Eigen::Matrix3Xd P0(3, 2), Q0(3, 2), Q1(3, 2);
+  P0 << -1, 1, 0, 0, 0, 0;
+  Q0 << 0.2, 0.2, -1, -1, -1, 1;  // x = 0.2, y = -1, z in [-1, 1]
+  Q1 = Q0;
+  Q1.row(1).setConstant(3);  // y = 3: crosses y = 0 at tau = 0.25
+  const auto cross = topocoords::swept_contact(P0, P0, Q0, Q1);
+  CHECK(cross.min_distance <= 1e-9);
+  CHECK(cross.lower_bound <= cross.min_distance);
+  CHECK(cross.time == Approx(0.25).margin(1e-6));
+  CHECK(cross.contact);
+  // The same sweep beside the segment's end: it never gets closer than 0.5 (x = 1.5).
+  Q0.row(0).setConstant(1.5);
+  Q1.row(0).setConstant(1.5);
+  const auto miss = topocoords::swept_contact(P0, P0, Q0, Q1, 0.4);
+  CHECK(miss.min_distance == Approx(0.5).epsilon(1e-4));
+  CHECK(miss.lower_bound <= 0.5 + 1e-12);
+  CHECK(miss.lower_bound >= 0.5 * (1 - 2e-3));
+  CHECK_FALSE(miss.contact);
+  CHECK(topocoords::swept_contact(P0, P0, Q0, Q1, 0.6).contact);  // within a radius of 0.6
+  // Random chains moving randomly: lower_bound <= every sampled distance, and the sampled
+  // minimum minus the Lipschitz slack of the sampling step is <= lower_bound + tolerance.
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  int close_calls = 0;
+  for (int k = 0; k < 60; ++k) {
+    const int n1 = 2 + k % 5, n2 = 2 + (k / 5) % 4;
+    Eigen::Matrix3Xd A0(3, n1), A1(3, n1), B0(3, n2), B1(3, n2);
+    for (int i = 0; i < n1; ++i) {
+      A0.col(i) = V(0.3 * i, g(rng) * 0.2, g(rng) * 0.2);
+      A1.col(i) = A0.col(i) + V(g(rng), g(rng), g(rng)) * 0.3;
+    }
+    for (int i = 0; i < n2; ++i) {
+      B0.col(i) = V(g(rng) * 0.2, 0.3 * i - 0.3, 0.4 + g(rng) * 0.2);
+      B1.col(i) = B0.col(i) + V(g(rng), g(rng), g(rng)) * 0.3;
+    }
+    const auto r = topocoords::swept_contact(A0, A1, B0, B1);
+    double sampled = std::numeric_limits<double>::infinity();
+    const int samples = 4000;
+    for (int s = 0; s <= samples; ++s) sampled = std::min(sampled, distance_at(A0, A1, B0, B1, double(s) / samples));
+    double speed = 0;
+    for (int i = 0; i < n1; ++i) speed = std::max(speed, (A1.col(i) - A0.col(i)).norm());
+    double speed_b = 0;
+    for (int i = 0; i < n2; ++i) speed_b = std::max(speed_b, (B1.col(i) - B0.col(i)).norm());
+    speed += speed_b;
+    CAPTURE(k, r.min_distance, r.lower_bound, sampled);
+    CHECK(r.lower_bound <= sampled + 1e-12);                         // certified: never above the truth
+    CHECK(r.min_distance >= sampled - speed / samples - 1e-12);       // attained: sampling cannot beat it by more
+    CHECK(r.min_distance - r.lower_bound <= 1e-3 * r.min_distance + 1e-9);
+    CHECK(std::abs(distance_at(A0, A1, B0, B1, r.time) - r.min_distance) <= 1e-12);
+    if (r.min_distance < 0.05) ++close_calls;
+  }
+  CHECK(close_calls > 0);  // some sweeps come close: the test covers near contacts
+  // Points (chains of one point) and bad input.
+  Eigen::Matrix3Xd p0(3, 1), p1(3, 1);
+  p0 << 0, 1, 0;
+  p1 << 0, -1, 0;
+  const auto point = topocoords::swept_contact(p0, p1, P0, P0);
+  CHECK(point.min_distance <= 1e-9);
+  Eigen::Matrix3Xd bad = P0;
+  bad(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  const auto nan = topocoords::swept_contact(bad, P0, P0, P0);
+  CHECK(std::isnan(nan.min_distance));
+  CHECK(nan.contact);
+}

@@ -132,7 +132,7 @@ TEST_CASE("step tasks: a writhe bound holds against a target that would tangle t
     }
     CAPTURE(bounded, worst, final_w);
     if (bounded) {
-      CHECK(worst <= 0.5 + 0.01);  // the bound is on the linearisation: second-order slack
+      CHECK(worst <= 0.5);  // certified on the actual points (the linear prediction P + J dq)
       CHECK(worst >= 0.45);        // and the target pushed it there
     } else {
       CHECK(worst > 0.8);  // without the bound the same target tangles the pair
@@ -373,7 +373,8 @@ TEST_CASE("step tasks: one writhe matrix per pair of chains, whatever the order 
     dq[order] = step.solve(q);
     REQUIRE(step.report().status == StepStatus::Solved);
     rows[order] = step.problem().C.rows();
-    CHECK(rows[order] == 5 * 5 + 1);  // one pair's penetration rows and the bound, not two
+    // one pair: its penetration rows, the bound and the distance guard's slots, not two pairs
+    CHECK(rows[order] == 5 * 5 + 1 + 5 * 5);
     CHECK_THROWS(step.set_weight(g, 1.0));   // a guard has no weight ...
     CHECK_THROWS(step.set_target(g, MatX::Zero(5, 5)));  // ... and no target
   }

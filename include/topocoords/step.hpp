@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include <chrono>
+#include <cstddef>
 #include <cmath>
 #include <limits>
 #include <type_traits>
@@ -89,6 +90,43 @@ class TopologyStep {
   }
   /// An external partner of N points that does not depend on q: set_chain_points(c, P).
   int add_constant_chain(Index num_points) { return add_chain(num_points, std::vector<int>()); }
+
+  /// The capsule radius of chain c for the distance guard (>= 0; default 0: a polyline): guarded
+  /// pairs keep distance >= r_a + r_b + settings().guard.margin. A NaN or negative radius is
+  /// recorded and makes the next solve() return InvalidInput.
+  void set_chain_radius(int c, Scalar radius) {
+    if (!check_chain(c)) return;
+    chain(c).radius = radius;
+  }
+  Scalar chain_radius(int c) const {
+    return valid_chain(c) ? model_.chains[static_cast<std::size_t>(c)].radius
+                          : std::numeric_limits<Scalar>::quiet_NaN();
+  }
+  /// Opt a pair of chains out of (enabled = false) or back into the distance guard. Every pair
+  /// that a task names is guarded by default; a pair no task names gets a guard pair (the eq. (7)
+  /// penetration rows and the distance rows) when enabled is true.
+  void set_distance_guard(int a, int b, bool enabled) {
+    const bool ok = valid_chain(a) && valid_chain(b) && a != b;
+    TOPOCOORDS_ENSURE(ok, "set_distance_guard: two different chains");
+    if (!ok) return;
+    bool found = false;
+    for (Pair& p : model_.pairs) {
+      if ((p.a == a && p.b == b) || (p.a == b && p.b == a)) {
+        p.distance_guard_requested = enabled;
+        found = true;
+      }
+    }
+    if (!found && enabled) add_guard_pair(a, b);
+    invalidate();
+  }
+  /// Whether the distance guard applies to chains a and b at the next solve().
+  bool distance_guarded(int a, int b) const {
+    if (!settings_.guard.enabled) return false;
+    for (const Pair& p : model_.pairs) {
+      if (((p.a == a && p.b == b) || (p.a == b && p.b == a)) && p.distance_guard_requested) return true;
+    }
+    return false;
+  }
 
   /// This frame's points (3 x N) and Jacobian (3N x columns) of chain c. Wrong sizes or
   /// non-finite entries are recorded and make the next solve() return InvalidInput.
@@ -230,6 +268,7 @@ class TopologyStep {
       case TaskKind::Pair:
         return pair(t.index).w;
       case TaskKind::Kinematic:
+      case TaskKind::Inequality:
         break;
     }
     return nan;
@@ -242,10 +281,15 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "set_weight: weight must be >= 0");
     if (!ok) return;
     const Task& t = task_of(task);
-    const bool weighted = t.kind != TaskKind::Bound && !t.guard;
-    TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound or a guard pair has no weight");
+    const bool weighted = t.kind != TaskKind::Bound && !t.guard &&
+                          (t.kind != TaskKind::Inequality ||
+                           model_.inequality_tasks[static_cast<std::size_t>(t.index)].mode == KinematicMode::Soft);
+    TOPOCOORDS_ENSURE(weighted, "set_weight: a writhe bound, a guard pair or hard inequality rows "
+                                "have no weight");
     if (!weighted) return;
-    if (t.kind == TaskKind::Pair) {
+    if (t.kind == TaskKind::Inequality) {
+      model_.inequality_tasks[static_cast<std::size_t>(t.index)].weight = weight;
+    } else if (t.kind == TaskKind::Pair) {
       pair(t.index).weight = weight;
     } else if (t.kind == TaskKind::Writhe) {
       model_.writhe_tasks[static_cast<std::size_t>(t.index)].weight = weight;
@@ -282,6 +326,45 @@ class TopologyStep {
     k.valid = k.K.allFinite() && k.r.allFinite();
   }
 
+  /// m inequality rows lower <= K dq <= upper (K m x nq; set_inequality_rows each frame): a foot
+  /// above the floor (K = the foot's vertical Jacobian row, lower = floor - height), a centre of
+  /// mass in its support polygon. Hard: rows of the QP (a frame where they cannot hold becomes
+  /// KinematicsRelaxed); Soft: weight/2 |violation|^2 in the objective.
+  int add_inequality_rows(Index m, KinematicMode mode = KinematicMode::Hard,
+                          Scalar weight = Scalar(1)) {
+    const bool ok = m >= 1 && weight >= Scalar(0);
+    TOPOCOORDS_ENSURE(ok, "add_inequality_rows: m must be >= 1 and the weight >= 0");
+    if (!ok) return -1;
+    InequalityRows k;
+    k.m = m;
+    k.mode = mode;
+    k.weight = weight;
+    k.K = Matrix::Zero(m, model_.nq);
+    k.lower = Vector::Constant(m, -std::numeric_limits<Scalar>::infinity());
+    k.upper = Vector::Constant(m, std::numeric_limits<Scalar>::infinity());
+    model_.inequality_tasks.push_back(std::move(k));
+    return add_task(TaskKind::Inequality, static_cast<int>(model_.inequality_tasks.size()) - 1);
+  }
+  /// This frame's K (m x nq), lower and upper (m each; entries may be -inf / +inf, lower <= upper).
+  /// NaN, wrong sizes or lower > upper are recorded and make the next solve() InvalidInput.
+  template <class DK, class DL, class DU>
+  void set_inequality_rows(int task, const Eigen::MatrixBase<DK>& K,
+                           const Eigen::MatrixBase<DL>& lower, const Eigen::MatrixBase<DU>& upper) {
+    if (!check_kind(task, TaskKind::Inequality)) return;
+    InequalityRows& k = model_.inequality_tasks[static_cast<std::size_t>(task_of(task).index)];
+    k.valid = K.rows() == k.m && K.cols() == model_.nq && lower.size() == k.m && upper.size() == k.m;
+    if (!k.valid) return;
+    k.K = K.template cast<Scalar>();
+    for (Index i = 0; i < k.m; ++i) {
+      k.lower(i) = static_cast<Scalar>(lower(i));
+      k.upper(i) = static_cast<Scalar>(upper(i));
+      k.valid = k.valid && !std::isnan(k.lower(i)) && !std::isnan(k.upper(i)) &&
+                k.lower(i) <= k.upper(i) && k.lower(i) < std::numeric_limits<Scalar>::infinity() &&
+                k.upper(i) > -std::numeric_limits<Scalar>::infinity();
+    }
+    k.valid = k.valid && k.K.allFinite();
+  }
+
   /// Joint limits lo <= q <= hi (nq each, entries may be +-inf; KinematicTree::lower_limits()).
   template <class DL, class DU>
   void set_joint_limits(const Eigen::MatrixBase<DL>& lo, const Eigen::MatrixBase<DU>& hi) {
@@ -301,34 +384,18 @@ class TopologyStep {
   // The step.
 
   /// Builds and solves eq. (9) at configuration q (nq; used for the joint limits only) with the
-  /// chains, targets and rows set for this frame. Returns dq (nq); see report().
-  const Vector& solve(const Eigen::Ref<const Vector>& q) {
-    const auto t0 = Clock::now();
-    report_ = StepReport<Scalar>();
-    dq_.setZero(model_.nq);
-    if (!inputs_valid(q)) {
-      report_.status = StepStatus::InvalidInput;
-      have_prediction_ = false;
-      report_.time_total = seconds(t0, Clock::now());
-      return dq_;
-    }
-    shape();
-    evaluate();
-    const auto t1 = Clock::now();
-    const QpResult<Scalar>* used = nullptr;
-    const bool solved = solve_qp_with_fallbacks(q, used);
-    if (solved) {
-      dq_ = used->x;
-    } else {
-      report_.status = StepStatus::QpFailed;
-      dq_.setZero();
-    }
-    detail::step_qp::predict_pairs(model_, dq_, solved);
-    detail::step_qp::write_report(model_, settings_, dq_, *used, solved, report_);
-    have_prediction_ = solved;
-    report_.time_writhe = seconds(t0, t1);
-    report_.time_total = seconds(t0, Clock::now());
-    return dq_;
+  /// chains, targets and rows set for this frame, and certifies the step on the linear
+  /// prediction of the points (P + J dq). Returns dq (nq); see report().
+  const Vector& solve(const Eigen::Ref<const Vector>& q) { return solve_impl(q, static_cast<std::nullptr_t*>(nullptr)); }
+
+  /// As solve(q), certifying the step on the real motion: points_at(q_trial, points) must set
+  /// points[c] (3 x N_c, std::vector<Matrix3X> sized and pre-filled with this frame's points) to
+  /// chain c's points at configuration q_trial (nq) — the caller's forward kinematics. Called
+  /// once or a few times per frame (docs/step.md, "Certified frames"); it must not call back
+  /// into the step.
+  template <class PointsAt>
+  const Vector& solve(const Eigen::Ref<const Vector>& q, PointsAt&& points_at) {
+    return solve_impl(q, &points_at);
   }
 
   const Vector& dq() const noexcept { return dq_; }
@@ -355,8 +422,9 @@ class TopologyStep {
   using WritheTask = detail::step_qp::WritheTask<Scalar>;
   using WritheBound = detail::step_qp::WritheBound<Scalar>;
   using KinematicRows = detail::step_qp::KinematicRows<Scalar>;
+  using InequalityRows = detail::step_qp::InequalityRows<Scalar>;
 
-  enum class TaskKind { Pair, Kinematic, Writhe, Bound };
+  enum class TaskKind { Pair, Kinematic, Writhe, Bound, Inequality };
   struct Task {
     TaskKind kind;
     int index;           // into model_.pairs / kinematic_tasks / writhe_tasks / writhe_bounds
@@ -476,14 +544,41 @@ class TopologyStep {
     for (const WritheTask& t : model_.writhe_tasks) {
       if (!t.has_target) return false;
     }
+    for (const InequalityRows& k : model_.inequality_tasks) {
+      if (!k.valid) return false;
+    }
+    const GuardSettings<Scalar>& g = settings_.guard;
+    for (const Chain& c : model_.chains) {
+      if (!(c.radius >= Scalar(0)) || !std::isfinite(c.radius)) return false;
+    }
+    if (g.enabled && !(g.activation >= Scalar(0) && g.margin >= Scalar(0) &&
+                       g.damping > Scalar(0) && g.damping <= Scalar(1) &&
+                       std::isfinite(g.activation) && std::isfinite(g.margin))) {
+      return false;
+    }
+    if (settings_.certify.enabled && !(settings_.certify.clearance >= Scalar(0) &&
+                                       settings_.certify.clearance <= Scalar(1))) {
+      return false;
+    }
+    for (Scalar margin : {settings_.writhe_bound_margin, settings_.penetration_bound_margin}) {
+      if (!(margin >= Scalar(0)) || !std::isfinite(margin)) return false;
+    }
     const Scalar s = settings_.penetration_bound;
     return s >= Scalar(0) && settings_.max_step > Scalar(0);  // false for NaN as well
   }
 
   /// Sizes every buffer for the current tasks (once; no allocation afterwards).
   void shape() {
-    if (shaped_) return;
+    if (shaped_ && shaped_guard_ == settings_.guard.enabled) return;
+    shaped_guard_ = settings_.guard.enabled;
+    for (Pair& p : model_.pairs) p.distance_guard = p.distance_guard_requested && shaped_guard_;
     model_.shape();
+    callback_points_.resize(model_.chains.size());
+    for (std::size_t k = 0; k < model_.chains.size(); ++k) {
+      callback_points_[k].setZero(3, model_.chains[k].num_points);
+    }
+    candidate_.setZero(model_.nq);
+    trial_q_.setZero(model_.nq);
     const Index n = model_.max_chain_points();
     writhe_workspace_.reserve(n, n);
     gradients_.g.resize(0, 12);
@@ -502,6 +597,8 @@ class TopologyStep {
     }
     for (Pair& p : model_.pairs) {
       p.skipped = false;
+      p.bound_tightening = Scalar(0);
+      if (p.bounded) p.penetration_tightening.setZero();
       if (far_rule && p.kind != PairKind::Tracking && !p.sum_tracked) {
         p.box_distance = chain_box_distance(chain(p.a).points, chain(p.b).points);
         p.skipped = p.box_distance > settings_.far_distance;
@@ -511,6 +608,7 @@ class TopologyStep {
       } else {
         detail::step_qp::evaluate_pair(model_, p, have_prediction_, writhe_workspace_, gradients_,
                                        prediction_error);
+        classify_guard(p);
       }
     }
     detail::step_qp::evaluate_writhe_tasks(model_);
@@ -519,12 +617,21 @@ class TopologyStep {
     solved_once_ = true;
   }
 
+  /// The distance guard's rows of pair p for this frame (step_guard::classify).
+  void classify_guard(Pair& p) {
+    if (!p.distance_guard) return;
+    const auto lim = detail::step_qp::guard_limits(model_, p, settings_);
+    report_.contacts_at_start += detail::step_guard::classify(chain(p.a).points, chain(p.b).points, lim, p.guard);
+    report_.min_gap = std::min(report_.min_gap, p.guard.min_gap);
+  }
+
   /// The QP with the hard rows; if it fails and there are hard rows, the QP with them soft
   /// (KinematicsRelaxed); with the far-pair rule, solved again (at most twice) with the pairs the
   /// step would bring within far_distance put back. `used` is the result that gave dq.
   bool solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q, const QpResult<Scalar>*& used) {
     bool solved = false;
     used = &result_;
+    const int max_rounds = std::max(2, settings_.guard.max_resolves);
     for (int round = 0;; ++round) {
       const auto ta = Clock::now();
       assembly_.assemble(model_, settings_, q, problem_, false);
@@ -539,7 +646,7 @@ class TopologyStep {
       solved = status == QpStatus::Solved && result_.x.allFinite();
       used = &result_;
       report_.status = StepStatus::Solved;
-      if (!solved && model_.hard_rows > 0) {
+      if (!solved && relaxable()) {
         assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
         note_rows();
         const QpStatus relaxed = qp_solve_into(solver_, relaxed_problem_, settings_.qp, relaxed_result_);
@@ -552,22 +659,257 @@ class TopologyStep {
       const auto tc = Clock::now();
       report_.time_assemble += seconds(ta, tb);
       report_.time_qp += seconds(tb, tc);
-      if (!solved || report_.skipped_pairs == 0 || round >= 2) break;
-      if (!detail::step_qp::restore_approached_pairs(model_, used->x, settings_.far_distance, report_)) break;
-      ++report_.far_resolves;
-      Scalar ignored = Scalar(0);
-      for (Pair& p : model_.pairs) {
-        if (!p.restored) continue;
-        detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
-        p.restored = false;
+      if (!solved || round >= max_rounds) break;
+      const bool far = report_.skipped_pairs > 0 && round < 2;
+      const bool guard = settings_.guard.enabled && model_.guard_rows > 0 &&
+                         round < settings_.guard.max_resolves;
+      if (!far && !guard) break;
+      detail::step_qp::update_point_motion(model_, used->x.head(model_.nq));
+      bool again = false;
+      if (far && detail::step_qp::restore_approached_pairs(model_, settings_.far_distance, report_)) {
+        ++report_.far_resolves;
+        again = true;
+        Scalar ignored = Scalar(0);
+        for (Pair& p : model_.pairs) {
+          if (!p.restored) continue;
+          detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
+          classify_guard(p);
+          p.restored = false;
+        }
+        detail::step_qp::evaluate_writhe_tasks(model_);
       }
-      detail::step_qp::evaluate_writhe_tasks(model_);
+      if (guard && detail::step_qp::activate_approached_segments(model_, settings_)) {
+        ++report_.guard_resolves;
+        again = true;
+      }
+      if (!again) break;
     }
     return solved;
+  }
+  /// Whether a relaxed problem differs from the first: hard kinematic or inequality rows, or
+  /// guard rows that ask for a push-out or were tightened.
+  bool relaxable() const {
+    return model_.hard_rows > 0 || model_.hard_inequality_rows > 0 || report_.contacts_at_start > 0 ||
+           report_.certify_resolves > 0;
   }
   void note_rows() {
     report_.penetration_rows = assembly_.live_rows();
     report_.dropped_rows = assembly_.dropped_rows();
+    report_.guard_rows = assembly_.guard_rows();
+  }
+
+  template <class PointsAt>
+  const Vector& solve_impl(const Eigen::Ref<const Vector>& q, PointsAt* points_at) {
+    const auto t0 = Clock::now();
+    report_ = StepReport<Scalar>();
+    dq_.setZero(model_.nq);
+    if (!inputs_valid(q)) {
+      report_.status = StepStatus::InvalidInput;
+      have_prediction_ = false;
+      report_.time_total = seconds(t0, Clock::now());
+      return dq_;
+    }
+    shape();
+    evaluate();
+    const auto t1 = Clock::now();
+    const QpResult<Scalar>* used = nullptr;
+    bool solved = solve_qp_with_fallbacks(q, used);
+    if (solved) {
+      dq_ = used->x.head(model_.nq);
+      if (settings_.certify.enabled) certify_or_shrink(q, points_at, used);
+    } else {
+      report_.status = StepStatus::QpFailed;
+      dq_.setZero();
+    }
+    if (solved && report_.contacts_at_start > 0 &&
+        (report_.status == StepStatus::Solved || report_.status == StepStatus::KinematicsRelaxed)) {
+      report_.status = StepStatus::StartsInContact;
+    }
+    detail::step_qp::predict_pairs(model_, dq_, solved);
+    detail::step_qp::write_report(model_, settings_, dq_, *used, assembly_.layout(), solved, report_);
+    have_prediction_ = solved;
+    report_.time_writhe = seconds(t0, t1);
+    report_.time_total = seconds(t0, Clock::now());
+    return dq_;
+  }
+
+  /// Certification (CertifySettings): dq_ is checked on the trial points; on failure the
+  /// violated rows are tightened and the QP solved again (max_resolves), then dq is halved
+  /// (max_backtracks); dq = 0 (NoSafeStep) if nothing passes.
+  template <class PointsAt>
+  void certify_or_shrink(const Eigen::Ref<const Vector>& q, PointsAt* points_at,
+                         const QpResult<Scalar>*& used) {
+    const CertifySettings<Scalar>& cs = settings_.certify;
+    for (int resolve = 0;; ++resolve) {
+      const bool tighten = resolve < cs.max_resolves;
+      if (certify(q, dq_, points_at, tighten)) {
+        report_.certified = true;
+        return;
+      }
+      if (!tighten) break;
+      ++report_.certify_resolves;
+      const QpResult<Scalar>* again = nullptr;
+      if (!solve_qp_with_fallbacks(q, again)) break;  // keep the last dq, shrink it below
+      used = again;
+      dq_ = used->x.head(model_.nq);
+    }
+    candidate_ = dq_;
+    Scalar scale = Scalar(1);
+    for (int b = 0; b < cs.max_backtracks; ++b) {
+      scale /= Scalar(2);
+      ++report_.backtracks;
+      dq_ = scale * candidate_;
+      if (certify(q, dq_, points_at, false)) {
+        report_.certified = true;
+        report_.step_scale = scale;
+        return;
+      }
+    }
+    dq_.setZero();
+    report_.step_scale = Scalar(0);
+    report_.certified = true;  // no motion: every bound holds as it did at the start
+    report_.status = StepStatus::NoSafeStep;
+  }
+
+  /// Checks dq on the trial points (points_at, or P + J dq): the swept distance of every guarded
+  /// segment pair, the penetration bound and the writhe bounds on actual values. tighten: record
+  /// what the violated rows need (guard rows' tightening, writhe bounds' tightening, new guard
+  /// rows) for a re-solve.
+  template <class PointsAt>
+  bool certify(const Eigen::Ref<const Vector>& q, const Vector& dq, PointsAt* points_at,
+               bool tighten) {
+    if (!trial_points(q, dq, points_at)) return false;
+    // where a pair was closer than its threshold at the start: "not closer", to 1e-4 of the
+    // margin (a Lipschitz bound cannot certify "not closer by anything" at a distance of zero)
+    slip_ = Scalar(1e-4) * settings_.guard.margin + std::numeric_limits<Scalar>::min();
+    bool ok = true;
+    const Scalar inf = std::numeric_limits<Scalar>::infinity();
+    for (Pair& p : model_.pairs) {
+      if (p.skipped) continue;
+      if (p.distance_guard && !certify_swept(p, tighten)) ok = false;
+    }
+    Scalar worst_bound = -inf;
+    const Scalar s = settings_.penetration_bound;
+    for (Pair& p : model_.pairs) {
+      if (p.skipped || !(p.bounded || p.needs_sum)) continue;
+      const Chain& A = chain(p.a);
+      const Chain& B = chain(p.b);
+      writhe_matrix_into(A.trial_points, B.trial_points, p.trial_T, writhe_workspace_);
+      if (!p.bounded) continue;
+      const Scalar contact = chain(p.a).radius + chain(p.b).radius;
+      for (Index k = 0; k < p.n1 * p.n2; ++k) {
+        // A segment pair in contact at the start has an ill-defined GLI (it jumps by up to 1
+        // under any motion); the swept check of the guard covers it.
+        if (p.distance_guard && p.guard.state[static_cast<std::size_t>(k)] ==
+                                    detail::step_guard::SegmentPairState::Row &&
+            p.guard.distance(k) < contact + slip_) {
+          continue;
+        }
+        const Scalar t0 = std::abs(p.T(k)), t1 = std::abs(p.trial_T(k));
+        const Scalar allowed = t0 > s ? t0 + Scalar(1e-9) : s;
+        if (t1 <= allowed) continue;
+        ok = false;
+        ++report_.certify_failed_penetration;
+        if (tighten) p.penetration_tightening(k) += Scalar(2) * (t1 - allowed) + Scalar(1e-9);
+      }
+    }
+    for (const WritheBound& wb : model_.writhe_bounds) {
+      Pair& p = pair(wb.pair);
+      if (p.skipped) continue;
+      const Scalar w0 = std::abs(p.w), w1 = std::abs(p.trial_T.sum());
+      const Scalar allowed = w0 > wb.limit ? w0 + Scalar(1e-9) : wb.limit;
+      worst_bound = std::max(worst_bound, w1 - allowed);
+      if (!(w1 <= allowed)) {
+        ok = false;
+        ++report_.certify_failed_writhe_bound;
+        if (tighten) p.bound_tightening += Scalar(2) * (w1 - allowed) + Scalar(1e-9);
+      }
+    }
+    report_.writhe_bound_actual_excess = worst_bound == -inf ? Scalar(0) : worst_bound;
+    return ok;
+  }
+
+  /// Every chain's trial_points for q + dq: the caller's kinematics or the linear prediction.
+  template <class PointsAt>
+  bool trial_points(const Eigen::Ref<const Vector>& q, const Vector& dq, PointsAt* points_at) {
+    if constexpr (std::is_same<PointsAt, std::nullptr_t>::value) {
+      static_cast<void>(q);
+      static_cast<void>(points_at);
+      for (Chain& c : model_.chains) {
+        c.trial_points = c.points;
+        if (c.dP_dq.cols() == 0) continue;
+        for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
+        c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+        c.trial_points += Eigen::Map<const Matrix3X>(c.point_motion.data(), 3, c.num_points);
+      }
+      return true;
+    } else {
+      trial_q_ = q + dq;
+      for (std::size_t k = 0; k < model_.chains.size(); ++k) callback_points_[k] = model_.chains[k].points;
+      (*points_at)(static_cast<const Vector&>(trial_q_), callback_points_);
+      bool ok = callback_points_.size() == model_.chains.size();
+      for (std::size_t k = 0; ok && k < model_.chains.size(); ++k) {
+        Chain& c = model_.chains[k];
+        ok = callback_points_[k].rows() == 3 && callback_points_[k].cols() == c.num_points &&
+             callback_points_[k].allFinite();
+        if (ok) c.trial_points = callback_points_[k];
+      }
+      return ok;
+    }
+  }
+
+  /// The swept distance of every guarded segment pair of p between its points and trial points
+  /// must stay >= min(r_a + r_b + clearance margin, its distance at the start).
+  bool certify_swept(Pair& p, bool tighten) {
+    using V3 = Eigen::Matrix<Scalar, 3, 1>;
+    namespace sw = detail::swept;
+    const Chain& A = chain(p.a);
+    const Chain& B = chain(p.b);
+    const detail::step_guard::GuardLimits<Scalar> lim = detail::step_qp::guard_limits(model_, p, settings_);
+    const Scalar base = lim.contact + settings_.certify.clearance * settings_.guard.margin;
+    const Scalar slip = slip_;
+    const sw::SweptBox<Scalar> box_a{A.points.rowwise().minCoeff().cwiseMin(A.trial_points.rowwise().minCoeff()),
+                                     A.points.rowwise().maxCoeff().cwiseMax(A.trial_points.rowwise().maxCoeff())};
+    const sw::SweptBox<Scalar> box_b{B.points.rowwise().minCoeff().cwiseMin(B.trial_points.rowwise().minCoeff()),
+                                     B.points.rowwise().maxCoeff().cwiseMax(B.trial_points.rowwise().maxCoeff())};
+    if (sw::box_gap(box_a, box_b) >= base) return true;
+    const Scalar absolute = Scalar(1e-12) * (box_a.hi - box_a.lo).norm() + std::numeric_limits<Scalar>::min();
+    bool ok = true;
+    for (Index j = 0; j < p.n2; ++j) {
+      const V3 b0 = B.points.col(j), b1 = B.points.col(j + 1);
+      const V3 c0 = B.trial_points.col(j), c1 = B.trial_points.col(j + 1);
+      const sw::SweptBox<Scalar> bj = sw::swept_box<Scalar>(b0, b1, c0, c1);
+      if (sw::box_gap(box_a, bj) >= base) continue;
+      for (Index i = 0; i < p.n1; ++i) {
+        const Index k = i + p.n1 * j;
+        const auto state = p.guard.state[static_cast<std::size_t>(k)];
+        if (state == detail::step_guard::SegmentPairState::Adjacent) continue;
+        const Scalar start = p.guard.distance(k);
+        const Scalar threshold = std::min(base, start - slip);
+        const V3 a0 = A.points.col(i), a1 = A.points.col(i + 1);
+        const V3 e0 = A.trial_points.col(i), e1 = A.trial_points.col(i + 1);
+        if (sw::box_gap(sw::swept_box<Scalar>(a0, a1, e0, e1), bj) >= threshold) continue;
+        sw::MovingSegments<Scalar> m{a0, a1, b0, b1, e0 - a0, e1 - a1, c0 - b0, c1 - b1};
+        auto at = [&m](Scalar tau) {
+          const V3 x0 = m.a0 + tau * m.da0, x1 = m.a1 + tau * m.da1;
+          const V3 y0 = m.b0 + tau * m.db0, y1 = m.b1 + tau * m.db1;
+          return segment_distance(x0, x1, y0, y1);
+        };
+        const sw::SweptMinimum<Scalar> r =
+            sw::minimise_lipschitz<Scalar>(at, m.speed(), absolute, Scalar(0), threshold, threshold);
+        if (r.lower_bound >= threshold) continue;
+        ok = false;
+        ++report_.certify_failed_swept;
+        if (!tighten) return false;
+        if (state == detail::step_guard::SegmentPairState::Row) {
+          p.guard.tightening(k) += Scalar(1.5) * std::max(threshold - r.value, Scalar(0)) +
+                                   Scalar(0.1) * settings_.guard.margin;
+        } else {
+          detail::step_guard::activate(A.points, B.points, lim, k, p.guard);
+        }
+      }
+    }
+    return ok;
   }
 
   Solver solver_;
@@ -581,7 +923,10 @@ class TopologyStep {
   WritheGradients<Scalar> gradients_;
   QpProblem<Scalar> problem_, relaxed_problem_;
   QpResult<Scalar> result_, relaxed_result_;
-  Vector dq_;
+  Vector dq_, candidate_, trial_q_;
+  std::vector<Matrix3X> callback_points_;
+  bool shaped_guard_ = true;
+  Scalar slip_ = Scalar(0);
   StepReport<Scalar> report_;
 };
 

@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "topocoords/detail/step_guard.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"
 #include "topocoords/qp.hpp"
@@ -88,6 +89,9 @@ struct Chain {
   Scalar displacement = Scalar(0);  // max over points of |dP_dq dq| (far-pair rule)
   Vector<Scalar> dq_columns;        // dq on `columns`
   Vector<Scalar> point_motion;      // dP_dq dq (3N)
+  Vector<Scalar> point_speed;       // |dP_dq dq| per point (N)
+  Scalar radius = Scalar(0);        // capsule radius of the distance guard
+  Matrix3X<Scalar> trial_points;    // the points a trial dq gives (certification)
 };
 
 /// Tracking: a target writhe matrix (and, when bounded, the penetration rows). Guard: the
@@ -117,6 +121,12 @@ struct Pair {
   RowVector<Scalar> dw_dq;        // 1' J_T (1 x nq)
   Scalar far_bound = Scalar(0);   // gli_far_bound of w when skipped
   Scalar box_distance = Scalar(0);
+  bool distance_guard_requested = true;  // guarded unless the user opted out (set_distance_guard)
+  bool distance_guard = true;     // requested and GuardSettings::enabled (set by the step's shape)
+  step_guard::PairGuard<Scalar> guard;
+  Matrix<Scalar> trial_T;         // the writhe matrix at trial points (certification)
+  Matrix<Scalar> penetration_tightening;  // subtracted from penetration bounds by re-solves
+  Scalar bound_tightening = Scalar(0);  // subtracted from a writhe bound's limit by re-solves
 };
 
 template <class Scalar>
@@ -144,6 +154,18 @@ struct KinematicRows {
   bool valid = false;
 };
 
+/// lower <= K dq <= upper (K m x nq; entries of lower / upper may be -+inf). Hard: rows of C;
+/// Soft: lower <= K dq + sigma <= upper with weight/2 |sigma|^2 in the objective.
+template <class Scalar>
+struct InequalityRows {
+  Index m = 0;
+  KinematicMode mode = KinematicMode::Hard;
+  Scalar weight = Scalar(1);
+  Matrix<Scalar> K;
+  Vector<Scalar> lower, upper;
+  bool valid = false;
+};
+
 /// Everything the tasks define, and the row counts of the QP they give (set by shape()).
 template <class Scalar>
 struct StepModel {
@@ -153,9 +175,12 @@ struct StepModel {
   std::vector<KinematicRows<Scalar>> kinematic_tasks;
   std::vector<WritheTask<Scalar>> writhe_tasks;
   std::vector<WritheBound<Scalar>> writhe_bounds;
+  std::vector<InequalityRows<Scalar>> inequality_tasks;
   Vector<Scalar> lower_limits, upper_limits;  // empty: no joint limits
 
   Index tracking_rows = 0, penetration_rows = 0, hard_rows = 0, soft_rows = 0, bound_rows = 0;
+  Index guard_rows = 0;                                       // capacity: n1 n2 per guarded pair
+  Index hard_inequality_rows = 0, soft_inequality_rows = 0;
 
   /// The pair of chains a and b in either order, or -1.
   int find_pair(int a, int b) const {
@@ -169,7 +194,8 @@ struct StepModel {
   /// Sizes every buffer for the current tasks (no allocation when called again with the same
   /// tasks and chains).
   void shape() {
-    tracking_rows = penetration_rows = hard_rows = soft_rows = 0;
+    tracking_rows = penetration_rows = hard_rows = soft_rows = guard_rows = 0;
+    hard_inequality_rows = soft_inequality_rows = 0;
     for (Pair<Scalar>& p : pairs) {
       const Chain<Scalar>& ca = chains[static_cast<std::size_t>(p.a)];
       const Chain<Scalar>& cb = chains[static_cast<std::size_t>(p.b)];
@@ -185,6 +211,16 @@ struct StepModel {
       p.predicted_valid = false;
       if (p.kind == PairKind::Tracking) tracking_rows += r;
       if (p.bounded) penetration_rows += r;
+      if (p.distance_guard) {
+        p.guard.resize(p.n1, p.n2);
+        guard_rows += r;
+      }
+      p.trial_T.setZero(p.n1, p.n2);
+      p.penetration_tightening.setZero(p.n1, p.n2);
+      p.bound_tightening = Scalar(0);
+    }
+    for (const InequalityRows<Scalar>& k : inequality_tasks) {
+      (k.mode == KinematicMode::Hard ? hard_inequality_rows : soft_inequality_rows) += k.m;
     }
     tracking_rows += static_cast<Index>(writhe_tasks.size());
     bound_rows = static_cast<Index>(writhe_bounds.size());
@@ -194,6 +230,8 @@ struct StepModel {
     for (Chain<Scalar>& c : chains) {
       c.dq_columns.setZero(c.dP_dq.cols());
       c.point_motion.setZero(3 * c.num_points);
+      c.point_speed.setZero(c.num_points);
+      c.trial_points.setZero(3, c.num_points);
     }
   }
   Index max_chain_points() const {
@@ -249,21 +287,29 @@ inline void evaluate_writhe_tasks(StepModel<Scalar>& model) {
   }
 }
 
-/// After a solve with skipped pairs: each chain's largest point displacement |dP_dq dq| (first
-/// order); a skipped pair whose chains could come within far_distance (box distance minus both
-/// displacements) is put back (restored). Returns whether any was.
-template <class Scalar>
-inline bool restore_approached_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq,
-                                     Scalar far_distance, StepReport<Scalar>& report) {
+/// The first-order motion of every chain under dq (the QP's candidate, nq entries): dP_dq dq,
+/// each point's displacement |.| and the chain's largest.
+template <class Scalar, class DQ>
+inline void update_point_motion(StepModel<Scalar>& model, const Eigen::MatrixBase<DQ>& dq) {
   for (Chain<Scalar>& c : model.chains) {
     c.displacement = Scalar(0);
+    c.point_speed.setZero();
     if (c.dP_dq.cols() == 0) continue;
-    gather_columns(dq, c.columns, c.dq_columns);
+    for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
     c.point_motion.noalias() = c.dP_dq * c.dq_columns;
     for (Index k = 0; k < c.num_points; ++k) {
-      c.displacement = std::max(c.displacement, c.point_motion.template segment<3>(3 * k).norm());
+      c.point_speed(k) = c.point_motion.template segment<3>(3 * k).norm();
+      c.displacement = std::max(c.displacement, c.point_speed(k));
     }
   }
+}
+
+/// After a solve with skipped pairs (update_point_motion first): a skipped pair whose chains
+/// could come within far_distance (box distance minus both displacements) is put back
+/// (restored). Returns whether any was.
+template <class Scalar>
+inline bool restore_approached_pairs(StepModel<Scalar>& model, Scalar far_distance,
+                                     StepReport<Scalar>& report) {
   bool any = false;
   for (Pair<Scalar>& p : model.pairs) {
     if (!p.skipped) continue;
@@ -285,19 +331,75 @@ inline bool restore_approached_pairs(StepModel<Scalar>& model, const Vector<Scal
   return any;
 }
 
+/// The guard's distances for a pair: contact r_a + r_b, d_safe, activation, damping.
+template <class Scalar>
+inline step_guard::GuardLimits<Scalar> guard_limits(const StepModel<Scalar>& model,
+                                                    const Pair<Scalar>& p,
+                                                    const StepSettings<Scalar>& settings) {
+  step_guard::GuardLimits<Scalar> lim;
+  lim.contact = model.chains[static_cast<std::size_t>(p.a)].radius +
+                model.chains[static_cast<std::size_t>(p.b)].radius;
+  lim.safe = lim.contact + settings.guard.margin;
+  lim.activation = std::max(settings.guard.activation, settings.guard.margin);
+  lim.damping = settings.guard.damping;
+  return lim;
+}
+
+/// After a solve (update_point_motion first): every guarded segment pair without a row whose
+/// distance (or its lower bound) minus the first-order displacement of its four endpoints could
+/// fall below d_safe gets a row. Returns whether any did.
+template <class Scalar>
+inline bool activate_approached_segments(StepModel<Scalar>& model,
+                                         const StepSettings<Scalar>& settings) {
+  bool any = false;
+  for (Pair<Scalar>& p : model.pairs) {
+    if (!p.distance_guard || p.skipped) continue;
+    const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
+    const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+    if (A.displacement + B.displacement == Scalar(0)) continue;
+    const step_guard::GuardLimits<Scalar> lim = guard_limits(model, p, settings);
+    for (Index j = 0; j < p.n2; ++j) {
+      const Scalar vb = std::max(B.point_speed(j), B.point_speed(j + 1));
+      for (Index i = 0; i < p.n1; ++i) {
+        const Index k = i + p.n1 * j;
+        if (p.guard.state[static_cast<std::size_t>(k)] != step_guard::SegmentPairState::Far) continue;
+        const Scalar va = std::max(A.point_speed(i), A.point_speed(i + 1));
+        if (p.guard.distance(k) - va - vb < lim.safe) {
+          step_guard::activate(A.points, B.points, lim, k, p.guard);
+          any = true;
+        }
+      }
+    }
+  }
+  return any;
+}
+
 // ----- eq. (9) as a QP -----
 
-/// Writes the QP of one frame: H = I + G'G (DiagonalPlusGram, d = 1, J = G), g = G'e, the
-/// hard kinematic rows as A dq = b, the penetration rows and writhe bounds as l <= C dq <= u,
-/// joint limits and the trust region as bounds. relaxed: the hard kinematic rows become soft
-/// rows of weight fallback_kinematic_weight. Owns the residual e and the "C filled" flags, so
-/// that repeated calls with one shape allocate nothing.
+/// Row ranges of C, in order: penetration rows, writhe bounds, guard rows, inequality rows.
+struct RowLayout {
+  Index penetration = 0, bounds = 0, guard = 0, inequality = 0, end = 0;
+  int block_of(Index row) const {  // 0 penetration, 1 writhe bound, 2 guard, 3 inequality
+    return row < bounds ? 0 : row < guard ? 1 : row < inequality ? 2 : 3;
+  }
+};
+
+/// Writes the QP of one frame over x = [dq (nq); sigma (slacks of the soft inequality rows)]:
+/// H = diag(1, .., 1, w_sigma) + G'G (DiagonalPlusGram, J = G), g = G'e, the hard kinematic
+/// rows as A x = b, the penetration rows, writhe bounds, guard rows and inequality rows as
+/// l <= C x <= u, joint limits and the trust region as bounds on dq. relaxed: hard kinematic and
+/// hard inequality rows become soft (weight fallback_kinematic_weight) and guard rows never ask
+/// for more than "not closer". Pairs in contact add their push-out to g. Owns the residual e and the "C filled" flags, so that repeated
+/// calls with one shape allocate nothing.
 template <class Scalar>
 class StepQpAssembly {
  public:
-  /// Rows of C with finite bounds and rows dropped (infinite bounds) in the last assemble().
+  /// Penetration and writhe-bound rows with finite bounds and those dropped (infinite bounds),
+  /// and guard rows, in the last assemble().
   Index live_rows() const noexcept { return live_rows_; }
   Index dropped_rows() const noexcept { return dropped_rows_; }
+  Index guard_rows() const noexcept { return guard_rows_; }
+  const RowLayout& layout() const noexcept { return layout_; }
   /// A new shape: C is zero-filled again on the next assemble of each problem.
   void reset() noexcept { c_filled_[0] = c_filled_[1] = false; }
 
@@ -305,40 +407,69 @@ class StepQpAssembly {
                 const Eigen::Ref<const Vector<Scalar>>& q, QpProblem<Scalar>& p, bool relaxed) {
     const int which = relaxed ? 1 : 0;
     const Index nq = model.nq;
+    const Index slacks = model.soft_inequality_rows + (relaxed ? model.hard_inequality_rows : 0);
+    const Index n = nq + slacks;
     const Index hard = relaxed ? 0 : model.hard_rows;
     const Index gram = model.tracking_rows + model.soft_rows + (relaxed ? model.hard_rows : 0);
-    const Index crows = model.penetration_rows + model.bound_rows;
+    layout_.penetration = 0;
+    layout_.bounds = model.penetration_rows;
+    layout_.guard = layout_.bounds + model.bound_rows;
+    layout_.inequality = layout_.guard + model.guard_rows;
+    layout_.end = layout_.inequality + model.hard_inequality_rows + model.soft_inequality_rows;
+    const Index crows = layout_.end;
     p.hessian_form = QpHessianForm::DiagonalPlusGram;
-    p.d.setOnes(nq);
-    p.J.resize(gram, nq);
+    p.d.resize(n);
+    p.d.head(nq).setOnes();
+    p.J.resize(gram, n);
     residual_.resize(gram);
-    p.g.resize(nq);
-    p.A.resize(hard, nq);
+    p.g.resize(n);
+    p.A.resize(hard, n);
     p.b.resize(hard);
-    if (p.C.rows() != crows || p.C.cols() != nq || !c_filled_[which]) {
-      p.C.setZero(crows, nq);  // once per shape: free rows keep finite values from here on
+    if (p.C.rows() != crows || p.C.cols() != n || !c_filled_[which]) {
+      p.C.setZero(crows, n);  // once per shape: free rows keep finite values from here on
       c_filled_[which] = true;
     }
     p.l.resize(crows);
     p.u.resize(crows);
-    p.lb.resize(nq);
-    p.ub.resize(nq);
+    p.lb.resize(n);
+    p.ub.resize(n);
     dropped_rows_ = 0;
+    guard_rows_ = 0;
+    push_gradient_.setZero(n);
     Index gram_row = 0, c_row = 0;
     for (const Pair<Scalar>& pair : model.pairs) {
       if (pair.kind == PairKind::Tracking) add_tracking_rows(pair, p, gram_row);
-      if (pair.bounded) add_penetration_rows(pair, settings, p, c_row);
+      if (pair.bounded) add_penetration_rows(pair, settings, relaxed, p, c_row);
     }
     for (const WritheBound<Scalar>& bound : model.writhe_bounds) {
-      add_writhe_bound_row(model.pairs[static_cast<std::size_t>(bound.pair)], bound.limit,
+      const Pair<Scalar>& pair = model.pairs[static_cast<std::size_t>(bound.pair)];
+      add_writhe_bound_row(pair, bound.limit, relaxed ? Scalar(0) : pair.bound_tightening,
                            settings, p, c_row);
+    }
+    for (const Pair<Scalar>& pair : model.pairs) {
+      if (pair.distance_guard) add_guard_rows(model, pair, relaxed, p, c_row);
+    }
+    Index slack = nq;
+    for (const InequalityRows<Scalar>& k : model.inequality_tasks) {
+      const bool soft = k.mode == KinematicMode::Soft || relaxed;
+      for (Index i = 0; i < k.m; ++i, ++c_row) {
+        p.C.row(c_row).head(nq) = k.K.row(i);
+        if (soft) {
+          p.C(c_row, slack) = Scalar(1);
+          p.d(slack) = k.mode == KinematicMode::Soft ? k.weight : settings.fallback_kinematic_weight;
+          ++slack;
+        }
+        p.l(c_row) = k.lower(i);
+        p.u(c_row) = k.upper(i);
+      }
     }
     // Writhe tracking rows: sqrt(weight) (sum_k c_k dw_dq_k) dq ~ -sqrt(weight) (value - target).
     for (const WritheTask<Scalar>& t : model.writhe_tasks) {
       const Scalar sw = std::sqrt(t.weight);
       p.J.row(gram_row).setZero();
       for (const auto& term : t.terms) {
-        p.J.row(gram_row) += (sw * term.second) * model.pairs[static_cast<std::size_t>(term.first)].dw_dq;
+        p.J.row(gram_row).head(nq) +=
+            (sw * term.second) * model.pairs[static_cast<std::size_t>(term.first)].dw_dq;
       }
       residual_(gram_row) = sw * (t.value - t.target);
       ++gram_row;
@@ -346,22 +477,25 @@ class StepQpAssembly {
     Index a_row = 0;
     for (const KinematicRows<Scalar>& k : model.kinematic_tasks) {
       if (k.mode == KinematicMode::Hard && !relaxed) {
-        p.A.middleRows(a_row, k.m) = k.K;
+        p.A.middleRows(a_row, k.m).leftCols(nq) = k.K;
+        p.A.middleRows(a_row, k.m).rightCols(slacks).setZero();
         p.b.segment(a_row, k.m) = k.r;
         a_row += k.m;
       } else {
         const Scalar w =
             k.mode == KinematicMode::Hard ? settings.fallback_kinematic_weight : k.weight;
         const Scalar sw = std::sqrt(w);
-        p.J.middleRows(gram_row, k.m) = sw * k.K;
+        p.J.middleRows(gram_row, k.m).leftCols(nq) = sw * k.K;
+        p.J.middleRows(gram_row, k.m).rightCols(slacks).setZero();
         residual_.segment(gram_row, k.m) = -sw * k.r;
         gram_row += k.m;
       }
     }
     // g = G' e (H = I + G'G, the 1/2-scaled objective of eq. (9) with delta eliminated).
     p.g.noalias() = p.J.transpose() * residual_;
+    p.g += push_gradient_;
     add_bounds(model, settings, q, p);
-    live_rows_ = crows - dropped_rows_;
+    live_rows_ = model.penetration_rows + model.bound_rows - dropped_rows_;
   }
 
  private:
@@ -379,9 +513,10 @@ class StepQpAssembly {
   /// Row (i, j): -b - T_ij <= (J_T dq)_ij <= b - T_ij, b = max(s, |T_ij|) (the relaxation rule);
   /// dropped (infinite bounds) when the trust region proves it inactive.
   void add_penetration_rows(const Pair<Scalar>& pair, const StepSettings<Scalar>& settings,
-                            QpProblem<Scalar>& p, Index& c_row) {
+                            bool relaxed, QpProblem<Scalar>& p, Index& c_row) {
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Scalar s = settings.penetration_bound;
+    const Scalar backed_off = std::max(s - settings.penetration_bound_margin, Scalar(0));
     const Scalar step = settings.max_step;
     const Index r = pair.n1 * pair.n2;
     if (pair.skipped) {
@@ -396,9 +531,13 @@ class StepQpAssembly {
       for (Index i = 0; i < pair.n1; ++i) {
         const Index k = i + pair.n1 * j, row = c_row + k;
         const Scalar t = pair.T(i, j);
-        const Scalar bound = std::max(s, std::abs(t));
-        if (settings.drop_inactive_rows && step < inf &&
-            std::abs(t) + reach(pair.dT_dq.row(k), step) < s) {
+        const Scalar tightening = relaxed ? Scalar(0) : pair.penetration_tightening(i, j);
+        // the bound on the backed-off s (the margin absorbs the second-order error); a
+        // certification re-solve tightens it, never below min(|T|, s - margin)
+        Scalar bound = std::max(backed_off, std::abs(t));
+        if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(std::abs(t), backed_off));
+        if (settings.drop_inactive_rows && step < inf && tightening == Scalar(0) &&
+            std::abs(t) + reach(pair.dT_dq.row(k), step) < backed_off) {
           p.l(row) = -inf;  // a free row: C keeps finite stale values, never read
           p.u(row) = inf;
           ++dropped_rows_;
@@ -412,16 +551,22 @@ class StepQpAssembly {
     c_row += r;
   }
 
-  /// Tangle avoidance: |w + dw_dq dq| <= max(limit, |w|), the same drop rule.
-  void add_writhe_bound_row(const Pair<Scalar>& pair, Scalar limit,
+  /// Tangle avoidance: |w + dw_dq dq| <= max(limit - margin, |w|) (the relaxation rule on the
+  /// backed-off limit: the margin absorbs the second-order error, so that the actual |w| stays
+  /// <= limit), the same drop rule. A certification re-solve tightens the bound, never below
+  /// min(|w|, limit - margin): dq = 0 stays feasible unless |w| is already inside the margin.
+  void add_writhe_bound_row(const Pair<Scalar>& pair, Scalar limit, Scalar tightening,
                             const StepSettings<Scalar>& settings, QpProblem<Scalar>& p,
                             Index& c_row) {
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
+    const Index nq = pair.dw_dq.size();
+    const Scalar backed_off = std::max(limit - settings.writhe_bound_margin, Scalar(0));
+    const Scalar w = std::abs(pair.w);
     bool drop = pair.skipped;
     if (!pair.skipped) {
-      p.C.row(c_row) = pair.dw_dq;
+      p.C.row(c_row).head(nq) = pair.dw_dq;
       if (settings.drop_inactive_rows && settings.max_step < inf) {
-        drop = std::abs(pair.w) + reach(pair.dw_dq, settings.max_step) < limit;
+        drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
       }
     } else {
       p.C.row(c_row).setZero();
@@ -431,11 +576,55 @@ class StepQpAssembly {
       p.u(c_row) = inf;
       ++dropped_rows_;
     } else {
-      const Scalar bound = std::max(limit, std::abs(pair.w));
+      Scalar bound = std::max(backed_off, w);
+      if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(w, backed_off));
       p.l(c_row) = -bound - pair.w;
       p.u(c_row) = bound - pair.w;
     }
     ++c_row;
+  }
+
+  /// The guard rows of a pair (step_guard.hpp): grad d . J dq >= lower (+ tightening); segment
+  /// pairs without a row are free rows.
+  void add_guard_rows(const StepModel<Scalar>& model, const Pair<Scalar>& pair, bool relaxed,
+                      QpProblem<Scalar>& p, Index& c_row) {
+    const Scalar inf = std::numeric_limits<Scalar>::infinity();
+    const Index r = pair.n1 * pair.n2;
+    const step_guard::PairGuard<Scalar>& g = pair.guard;
+    if (pair.skipped) {
+      p.l.segment(c_row, r).setConstant(-inf);
+      p.u.segment(c_row, r).setConstant(inf);
+      c_row += r;
+      return;
+    }
+    const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(pair.a)];
+    const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(pair.b)];
+    compact_guard_row_.resize(static_cast<Index>(pair.columns.size()));
+    for (Index k = 0; k < r; ++k) {
+      const Index row = c_row + k;
+      if (g.state[static_cast<std::size_t>(k)] != step_guard::SegmentPairState::Row) {
+        p.l(row) = -inf;
+        p.u(row) = inf;
+        continue;
+      }
+      step_guard::compact_row(A.dP_dq, B.dP_dq, pair.n1, g, k, compact_guard_row_);
+      p.C.row(row).setZero();
+      for (std::size_t c = 0; c < pair.columns.size(); ++c) {
+        p.C(row, pair.columns[c]) += compact_guard_row_(static_cast<Index>(c));
+      }
+      Scalar lower = g.lower(k) + g.tightening(k);
+      if (relaxed) lower = std::min(lower, Scalar(0));  // dq = 0 feasible
+      p.l(row) = lower;
+      p.u(row) = inf;
+      ++guard_rows_;
+      if (g.push(k) > Scalar(0)) {
+        // in contact: -(push / |row|^2) row' in g, the step along the row that separates the
+        // pair by `push` when nothing else acts
+        const Scalar norm2 = p.C.row(row).head(model.nq).squaredNorm();
+        if (norm2 > Scalar(0)) push_gradient_.head(model.nq) -= (g.push(k) / norm2) * p.C.row(row).head(model.nq).transpose();
+      }
+    }
+    c_row += r;
   }
 
   /// max_step * |row|_1 * 1.01: the largest |row dq| the trust region admits (>= the merged
@@ -446,9 +635,11 @@ class StepQpAssembly {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
   }
 
-  /// Joint limits and the trust region; a coordinate outside its limits may not move further out.
+  /// Joint limits and the trust region on dq; a coordinate outside its limits may not move
+  /// further out. Slacks are free.
   static void add_bounds(const StepModel<Scalar>& model, const StepSettings<Scalar>& settings,
                          const Eigen::Ref<const Vector<Scalar>>& q, QpProblem<Scalar>& p) {
+    const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Index nq = model.nq;
     const bool limits = model.lower_limits.size() == nq && model.upper_limits.size() == nq;
     for (Index i = 0; i < nq; ++i) {
@@ -460,11 +651,16 @@ class StepQpAssembly {
       p.lb(i) = std::min(lo, Scalar(0));
       p.ub(i) = std::max(hi, Scalar(0));
     }
+    p.lb.tail(p.lb.size() - nq).setConstant(-inf);
+    p.ub.tail(p.ub.size() - nq).setConstant(inf);
   }
 
   Vector<Scalar> residual_;  // e of g = G'e
+  Vector<Scalar> compact_guard_row_;
+  Vector<Scalar> push_gradient_;  // the guard's push-out term of g (pairs in contact)
   bool c_filled_[2] = {false, false};
-  Index live_rows_ = 0, dropped_rows_ = 0;
+  Index live_rows_ = 0, dropped_rows_ = 0, guard_rows_ = 0;
+  RowLayout layout_;
 };
 
 // ----- after the solve: predictions and the report -----
@@ -486,8 +682,8 @@ inline void predict_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq, bo
 /// The errors, excesses and counts of StepReport for dq (after predict_pairs).
 template <class Scalar>
 inline void write_report(const StepModel<Scalar>& model, const StepSettings<Scalar>& settings,
-                         const Vector<Scalar>& dq, const QpResult<Scalar>& result, bool solved,
-                         StepReport<Scalar>& report) {
+                         const Vector<Scalar>& dq, const QpResult<Scalar>& result,
+                         const RowLayout& layout, bool solved, StepReport<Scalar>& report) {
   const Scalar inf = std::numeric_limits<Scalar>::infinity();
   const Scalar s = settings.penetration_bound;
   Scalar track = 0, predicted_track = 0, excess = -inf;
@@ -532,10 +728,35 @@ inline void write_report(const StepModel<Scalar>& model, const StepSettings<Scal
   report.writhe_tracking_error = writhe_track;
   report.predicted_writhe_tracking_error = writhe_predicted;
   report.writhe_bound_excess = bound_excess == -inf ? Scalar(0) : bound_excess;
+  Scalar inequality = 0;
+  for (const InequalityRows<Scalar>& k : model.inequality_tasks) {
+    if (k.mode != KinematicMode::Hard) continue;
+    for (Index i = 0; i < k.m; ++i) {
+      const Scalar v = k.K.row(i).dot(dq);
+      inequality = std::max(inequality, std::max(k.lower(i) - v, v - k.upper(i)));
+    }
+  }
+  report.inequality_residual = inequality;
   if (solved) {
     for (const QpActiveConstraint& a : result.active_set) {
-      if (a.kind == QpConstraintKind::Inequality) ++report.active_penetration;
-      if (a.kind == QpConstraintKind::Bound) ++report.active_bounds;
+      if (a.kind == QpConstraintKind::Bound) {
+        if (a.index < model.nq) ++report.active_bounds;
+        continue;
+      }
+      if (a.kind != QpConstraintKind::Inequality) continue;
+      switch (layout.block_of(a.index)) {
+        case 0:
+          ++report.active_penetration;
+          break;
+        case 2:
+          ++report.active_guard;
+          break;
+        case 3:
+          ++report.active_inequality;
+          break;
+        default:
+          break;
+      }
     }
   }
 }

@@ -1,0 +1,528 @@
+// Tests of the contact safety of topocoords/step.hpp: general inequality rows, the distance
+// guard (safe by default on every pair a task names), capsule radii, the certification of each
+// step on the real motion (forward kinematics through solve(q, points_at)), StartsInContact, bad
+// input, no allocation after warm-up, and a randomised sweep of 500 scenes.
+//
+// Oracles: the chains' points from forward kinematics after applying dq (never the step's own
+// values), swept_contact between consecutive frames (a certified lower bound of the distance of
+// the linearly interpolated motion), writhe_matrix of those points, a counting operator new.
+#include <catch2/catch.hpp>
+
+#include <Eigen/Core>
+
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "support/counting_new.hpp"
+#include "support/serial_chains.hpp"
+#include "topocoords/distance.hpp"
+#include "topocoords/step.hpp"
+#include "topocoords/writhe.hpp"
+
+namespace {
+
+using topocoords::KinematicMode;
+using topocoords::StepStatus;
+using topocoords::TopologyCoordinates;
+using topocoords::TopologyStep;
+using topocoords_test::SerialChains;
+using MatX = Eigen::MatrixXd;
+using VecX = Eigen::VectorXd;
+using Vec3 = Eigen::Vector3d;
+using P3 = Eigen::Matrix3Xd;
+
+VecX random_q(std::mt19937_64& rng, Eigen::Index n, double amplitude) {
+  std::uniform_real_distribution<double> u(-amplitude, amplitude);
+  VecX q(n);
+  for (Eigen::Index i = 0; i < n; ++i) q(i) = u(rng);
+  return q;
+}
+
+/// The forward kinematics of a scene as the step's points_at callback.
+struct SceneKinematics {
+  SerialChains* scene;
+  void operator()(const VecX& q, std::vector<P3>& points) const {
+    scene->fk(q);
+    for (std::size_t k = 0; k < scene->chains.size(); ++k) points[k] = scene->points(k);
+  }
+};
+
+/// Runs `frames` steps of two straight, parallel, coplanar chains tracking a twisted target whose
+/// writhe is ramped up (the situation of issue 13); returns swept contacts (lower bound of the
+/// swept distance below `contact`) and the smallest lower bound.
+struct CoplanarRun {
+  int contacts = 0;
+  int not_solved = 0;
+  double min_distance = std::numeric_limits<double>::infinity();
+};
+CoplanarRun coplanar_twist(unsigned seed, bool guarded, int frames, double contact = 1e-6) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  SerialChains sc({10, 10}, {Vec3(0, 0, 0), Vec3(0.05, 0, 0)});
+  VecX q = VecX::Zero(sc.nq());
+  TopologyStep<double> step(sc.nq());
+  step.settings().guard.enabled = guarded;
+  step.settings().certify.enabled = guarded;
+  const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+  const int task = step.add_pair_tracking(a, b);
+  TopologyCoordinates<double> target;
+  target.writhe = 1.0 + 0.5 * u(rng);
+  target.density = 0.5 * u(rng);
+  target.center = Eigen::Vector2d(2 * u(rng), 2 * u(rng));
+  sc.fk(q);
+  P3 A0 = sc.points(0), B0 = sc.points(1);
+  CoplanarRun out;
+  for (int f = 1; f <= frames; ++f) {
+    TopologyCoordinates<double> c = target;
+    c.writhe *= static_cast<double>(f) / frames;
+    step.set_chain(a, A0, sc.jacobian(0));
+    step.set_chain(b, B0, sc.jacobian(1));
+    step.set_target(task, c);
+    q += step.solve(q);
+    if (step.report().status != StepStatus::Solved) ++out.not_solved;
+    sc.fk(q);
+    const P3 A1 = sc.points(0), B1 = sc.points(1);
+    const auto r = topocoords::swept_contact(A0, A1, B0, B1, contact);
+    out.min_distance = std::min(out.min_distance, r.lower_bound);
+    if (r.contact) ++out.contacts;
+    A0 = A1;
+    B0 = B1;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("step guard: coplanar parallel chains twisted by pair tracking never pass through") {
+  int unguarded = 0, guarded = 0;
+  double min_guarded = std::numeric_limits<double>::infinity();
+  for (unsigned seed = 0; seed < 40; ++seed) {
+    unguarded += coplanar_twist(seed, false, 300).contacts;
+    const CoplanarRun g = coplanar_twist(seed, true, 300);
+    guarded += g.contacts;
+    min_guarded = std::min(min_guarded, g.min_distance);
+    CHECK(g.not_solved == 0);
+  }
+  CAPTURE(unguarded, guarded, min_guarded);
+  CHECK(unguarded > 0);  // the situation is real: without the guard the chains cross
+  CHECK(guarded == 0);
+  // the swept motion keeps r_a + r_b + clearance * margin = 0.005 (default margin 0.01)
+  CHECK(min_guarded >= 0.005 * (1 - 1e-4));
+}
+
+TEST_CASE("step guard: a writhe task and a writhe bound on a pair no guard names hold on actual values") {
+  // Writhe tracking pulls the pair towards w = 1.5 while a writhe bound of 0.5 holds it back; no
+  // add_guard_pair: the pair is guarded because a task names it (safe by default).
+  for (bool opt_out : {false, true}) {
+    SerialChains sc({8, 8}, {Vec3(0, 0, 0), Vec3(0.05, 0, 0)});
+    std::mt19937_64 rng(11);
+    TopologyStep<double> step(sc.nq());
+    const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+    const int w = step.add_writhe_tracking({{a, b}}, {1.0});
+    step.add_writhe_bound(a, b, 0.5);
+    if (opt_out) {
+      step.settings().guard.enabled = false;
+      step.settings().certify.enabled = false;
+    }
+    CHECK(step.distance_guarded(a, b) == !opt_out);
+    VecX q = random_q(rng, sc.nq(), 0.02);
+    sc.fk(q);
+    P3 A0 = sc.points(0), B0 = sc.points(1);
+    double worst = 0;
+    int contacts = 0;
+    for (int f = 0; f < 150; ++f) {
+      step.set_chain(a, A0, sc.jacobian(0));
+      step.set_chain(b, B0, sc.jacobian(1));
+      step.set_writhe_target(w, 1.5);
+      q += step.solve(q, SceneKinematics{&sc});
+      sc.fk(q);
+      const P3 A1 = sc.points(0), B1 = sc.points(1);
+      worst = std::max(worst, std::abs(topocoords::writhe_matrix(A1, B1).sum()));
+      if (topocoords::swept_contact(A0, A1, B0, B1, 1e-6).contact) ++contacts;
+      A0 = A1;
+      B0 = B1;
+    }
+    CAPTURE(opt_out, worst, contacts);
+    if (!opt_out) {
+      CHECK(worst <= 0.5);  // exactly: certified on the actual points
+      CHECK(worst >= 0.45);
+      CHECK(contacts == 0);
+    } else {
+      CHECK(worst > 0.5);  // linearised only: second-order slack (or worse) above the bound
+    }
+  }
+}
+
+TEST_CASE("step guard: capsules of radius r keep r_a + r_b + margin apart, certified on the swept motion") {
+  SerialChains sc({8, 8}, {Vec3(0, 0, 0), Vec3(0.12, 0, 0)});
+  TopologyStep<double> step(sc.nq());
+  const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+  step.set_chain_radius(a, 0.03);
+  step.set_chain_radius(b, 0.02);
+  CHECK(step.chain_radius(a) == 0.03);
+  const int w = step.add_writhe_tracking({{a, b}}, {1.0}, 10.0);
+  VecX q = VecX::Zero(sc.nq());
+  sc.fk(q);
+  P3 A0 = sc.points(0), B0 = sc.points(1);
+  double min_lower = std::numeric_limits<double>::infinity();
+  double final_w = 0;
+  for (int f = 0; f < 200; ++f) {
+    step.set_chain(a, A0, sc.jacobian(0));
+    step.set_chain(b, B0, sc.jacobian(1));
+    step.set_writhe_target(w, std::min(1.0, 0.01 * f));
+    q += step.solve(q, SceneKinematics{&sc});
+    CHECK(step.report().certified);
+    sc.fk(q);
+    const P3 A1 = sc.points(0), B1 = sc.points(1);
+    min_lower = std::min(min_lower, topocoords::swept_contact(A0, A1, B0, B1).lower_bound);
+    final_w = topocoords::writhe_matrix(A1, B1).sum();
+    A0 = A1;
+    B0 = B1;
+  }
+  CAPTURE(min_lower, final_w);
+  CHECK(min_lower >= 0.05 + 0.5 * 0.01 - 1e-9);  // r_a + r_b + clearance * margin
+  CHECK(final_w >= 0.5);                          // and the task still twisted them
+}
+
+TEST_CASE("step guard: inequality rows, hard and soft, with infinite sides") {
+  // One chain standing along z; a soft kinematic row drags its tip down and sideways; a hard
+  // inequality row keeps the tip above z = 0.6 ("a floor"), a row with both sides infinite
+  // constrains nothing.
+  SerialChains sc({8}, {Vec3(0, 0, 0)});
+  const Eigen::Index n = sc.nq();
+  for (KinematicMode mode : {KinematicMode::Hard, KinematicMode::Soft}) {
+    TopologyStep<double> step(n);
+    step.settings().max_step = 0.02;  // the row is linear: keep the second-order error small
+    const int c = step.add_chain(sc.chains[0].size());
+    const int pull = step.add_kinematic_rows(3, KinematicMode::Soft, 100.0);
+    const int floor = step.add_inequality_rows(2, mode, 1e3);
+    VecX q = VecX::Constant(n, 0.05);
+    double lowest = 1e9, worst_linear = -1e9;
+    int active = 0;
+    for (int f = 0; f < 80; ++f) {
+      sc.fk(q);
+      const P3 P = sc.points(0);
+      const MatX J = sc.jacobian(0);
+      step.set_chain(c, P, J);
+      const Eigen::Index tip = P.cols() - 1;
+      const MatX Jtip = J.middleRows(3 * tip, 3);
+      step.set_kinematic_rows(pull, Jtip, Vec3(0.3, 0.0, -0.3));
+      MatX K(2, n);
+      K.row(0) = Jtip.row(2);
+      K.row(1) = Jtip.row(0);
+      Eigen::Vector2d lo(0.6 - P(2, tip), -std::numeric_limits<double>::infinity());
+      Eigen::Vector2d hi(std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
+      step.set_inequality_rows(floor, K, lo, hi);
+      const VecX dq = step.solve(q);
+      REQUIRE(step.report().status == StepStatus::Solved);
+      worst_linear = std::max(worst_linear, lo(0) - K.row(0).dot(dq));
+      active += static_cast<int>(step.report().active_inequality);
+      q += dq;
+      sc.fk(q);
+      lowest = std::min(lowest, sc.points(0)(2, tip));
+    }
+    CAPTURE(static_cast<int>(mode), lowest, worst_linear, active);
+    if (mode == KinematicMode::Hard) {
+      CHECK(worst_linear <= 1e-9);  // the linear row holds
+      CHECK(lowest >= 0.6 - 0.01);  // and the real tip stays near the floor (second order)
+      CHECK(active > 0);
+      CHECK(step.report().inequality_residual <= 1e-9);
+    } else {
+      CHECK(lowest < 0.6);    // a penalty, not a wall
+      CHECK(lowest > 0.45);   // but a strong one
+    }
+  }
+}
+
+TEST_CASE("step guard: hard inequality rows that cannot hold relax the frame (KinematicsRelaxed)") {
+  SerialChains sc({4}, {Vec3(0, 0, 0)});
+  TopologyStep<double> step(sc.nq());
+  const int c = step.add_chain(sc.chains[0].size());
+  const int rows = step.add_inequality_rows(1);
+  sc.fk(VecX::Zero(sc.nq()));
+  step.set_chain(c, sc.points(0), sc.jacobian(0));
+  MatX K = MatX::Zero(1, sc.nq());
+  K(0, 0) = 1;
+  step.set_inequality_rows(rows, K, Eigen::VectorXd::Constant(1, 5.0), Eigen::VectorXd::Constant(1, 6.0));
+  const VecX dq = step.solve(VecX::Zero(sc.nq()));
+  CHECK(step.report().status == StepStatus::KinematicsRelaxed);
+  CHECK(dq(0) == Approx(step.settings().max_step));  // as far towards the row as the box allows
+}
+
+TEST_CASE("step guard: chains that start in contact get StartsInContact and are pushed apart") {
+  // Two chains crossing: chain 1 is bent so that it passes through chain 0.
+  SerialChains sc({6, 6}, {Vec3(0, 0, 0), Vec3(0.15, 0, 0)});
+  VecX q = VecX::Zero(sc.nq());
+  // bend chain 1's first joint towards chain 0 until its segments cross chain 0's line
+  q(sc.chains[1].coordinates().front()) = 0.0;
+  q(sc.chains[1].coordinates().front() + 1) = -0.5;
+  sc.fk(q);
+  double d0 = topocoords::chain_distance(sc.points(0), sc.points(1));
+  for (double bend = -0.5; d0 > 1e-3 && bend > -1.5; bend -= 0.05) {
+    q(sc.chains[1].coordinates().front() + 1) = bend;
+    sc.fk(q);
+    d0 = topocoords::chain_distance(sc.points(0), sc.points(1));
+  }
+  if (d0 > 1e-3) {
+    q(sc.chains[1].coordinates().front() + 1) = 0.5;
+    sc.fk(q);
+    d0 = topocoords::chain_distance(sc.points(0), sc.points(1));
+  }
+  TopologyStep<double> step(sc.nq());
+  const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+  step.set_chain_radius(a, 0.02);
+  step.set_chain_radius(b, 0.02);
+  step.add_guard_pair(a, b);
+  double previous = d0;
+  for (int f = 0; f < 30; ++f) {
+    sc.fk(q);
+    step.set_chain(a, sc.points(0), sc.jacobian(0));
+    step.set_chain(b, sc.points(1), sc.jacobian(1));
+    q += step.solve(q, SceneKinematics{&sc});
+    if (f == 0) {
+      CHECK(step.report().status == StepStatus::StartsInContact);
+      CHECK(step.report().contacts_at_start > 0);
+    }
+    sc.fk(q);
+    const double d = topocoords::chain_distance(sc.points(0), sc.points(1));
+    CHECK(d >= previous - 1e-9);  // never closer
+    previous = d;
+  }
+  CAPTURE(d0, previous);
+  CHECK(previous >= 0.04);  // pushed out of contact (r_a + r_b)
+}
+
+TEST_CASE("step guard: bad radii, rows and bounds are InvalidInput and change nothing") {
+  SerialChains sc({4, 4}, {Vec3(0, 0, 0), Vec3(0.2, 0, 0)});
+  const VecX q = VecX::Zero(sc.nq());
+  sc.fk(q);
+  auto fresh = [&](TopologyStep<double>& step) {
+    const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+    step.set_chain(a, sc.points(0), sc.jacobian(0));
+    step.set_chain(b, sc.points(1), sc.jacobian(1));
+    step.add_guard_pair(a, b);
+    return a;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  {
+    TopologyStep<double> step(sc.nq());
+    const int a = fresh(step);
+    step.set_chain_radius(a, nan);
+    CHECK(step.solve(q).isZero());
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    step.set_chain_radius(a, -0.1);
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    step.set_chain_radius(a, 0.01);
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::Solved);
+  }
+  {
+    TopologyStep<double> step(sc.nq());
+    fresh(step);
+    const int rows = step.add_inequality_rows(1);
+    MatX K = MatX::Zero(1, sc.nq());
+    step.set_inequality_rows(rows, K, VecX::Constant(1, nan), VecX::Constant(1, 1.0));
+    CHECK(step.solve(q).isZero());
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    step.set_inequality_rows(rows, K, VecX::Constant(1, 2.0), VecX::Constant(1, 1.0));  // lower > upper
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    K(0, 0) = nan;
+    step.set_inequality_rows(rows, K, VecX::Constant(1, -1.0), VecX::Constant(1, 1.0));
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    K(0, 0) = 1;
+    step.set_inequality_rows(rows, K, VecX::Constant(1, -1.0), VecX::Constant(1, 1.0));
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::Solved);
+  }
+  {
+    TopologyStep<double> step(sc.nq());
+    fresh(step);
+    step.settings().guard.margin = nan;
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    step.settings().guard.margin = 0.01;
+    step.settings().guard.damping = 0;
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::InvalidInput);
+    step.settings().guard.damping = 0.5;
+    step.solve(q);
+    CHECK(step.report().status == StepStatus::Solved);
+  }
+}
+
+TEST_CASE("step guard: a callback that returns bad points shrinks the step to zero, never passes it") {
+  SerialChains sc({4, 4}, {Vec3(0, 0, 0), Vec3(0.2, 0, 0)});
+  VecX q = VecX::Zero(sc.nq());
+  sc.fk(q);
+  TopologyStep<double> step(sc.nq());
+  const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+  const int w = step.add_writhe_tracking({{a, b}}, {1.0});
+  step.set_chain(a, sc.points(0), sc.jacobian(0));
+  step.set_chain(b, sc.points(1), sc.jacobian(1));
+  step.set_writhe_target(w, 1.0);
+  const VecX dq = step.solve(q, [](const VecX&, std::vector<P3>& points) {
+    points[0](0, 0) = std::numeric_limits<double>::quiet_NaN();
+  });
+  CHECK(step.report().status == StepStatus::NoSafeStep);
+  CHECK(dq.isZero());
+  CHECK(step.report().step_scale == 0);
+}
+
+TEST_CASE("step guard: no allocation after warm-up with guards, inequality rows and certification") {
+  SerialChains sc({8, 8}, {Vec3(0, 0, 0), Vec3(0.06, 0, 0)});
+  std::mt19937_64 rng(3);
+  VecX q = random_q(rng, sc.nq(), 0.05);
+  TopologyStep<double> step(sc.nq());
+  const int a = step.add_chain(sc.chains[0].size()), b = step.add_chain(sc.chains[1].size());
+  step.set_chain_radius(a, 0.01);
+  const int w = step.add_writhe_tracking({{a, b}}, {1.0}, 5.0);
+  step.add_writhe_bound(a, b, 0.8);
+  const int rows = step.add_inequality_rows(1, KinematicMode::Soft, 10.0);
+  MatX K = MatX::Zero(1, sc.nq());
+  K(0, 0) = 1;
+  const VecX lo = VecX::Constant(1, -0.01), hi = VecX::Constant(1, 0.01);
+  MatX Ja, Jb;
+  P3 Pa, Pb;
+  std::vector<P3> scratch;
+  auto frame = [&](bool callback) {
+    sc.fk(q);
+    Pa = sc.points(0);
+    Pb = sc.points(1);
+    Ja = sc.jacobian(0);
+    Jb = sc.jacobian(1);
+    step.set_chain(a, Pa, Ja);
+    step.set_chain(b, Pb, Jb);
+    step.set_writhe_target(w, 1.0);
+    step.set_inequality_rows(rows, K, lo, hi);
+    const long before = g_new_calls;
+    if (callback) {
+      q += step.solve(q, [](const VecX&, std::vector<P3>&) {});  // points unchanged: dq is certified on them
+    } else {
+      q += step.solve(q);
+    }
+    return g_new_calls - before;
+  };
+  for (int f = 0; f < 5; ++f) frame(f % 2 == 1);
+  long allocations = 0;
+  for (int f = 0; f < 20; ++f) allocations += frame(f % 2 == 1);
+  CHECK(allocations == 0);
+}
+
+TEST_CASE("step guard: 500 random scenes, 300 steps each: no swept contact, every hard bound on actual values") {
+  // Two or three serial chains of 6-16 segments from random non-intersecting starts (a third of
+  // them straight, parallel and coplanar), random tasks: pair tracking to random coordinates,
+  // writhe tracking against writhe bounds, random radii. TOPOCOORDS_TEST_SCENES overrides the
+  // count (the sanitizer preset runs fewer).
+  int scenes = 500;
+  if (const char* env = std::getenv("TOPOCOORDS_TEST_SCENES")) scenes = std::atoi(env);
+  int contacts = 0, bound_violations = 0, penetration_violations = 0, stalls = 0, no_safe = 0;
+  long steps = 0, failed_swept = 0, failed_penetration = 0, failed_bound = 0, resolves = 0;
+  double min_clearance = std::numeric_limits<double>::infinity();
+  for (int scene = 0; scene < scenes; ++scene) {
+    std::mt19937_64 rng(static_cast<unsigned>(1000 + scene));
+    std::uniform_real_distribution<double> u(0, 1);
+    const int count = u(rng) < 0.5 ? 2 : 3;
+    const bool coplanar = scene % 3 == 0;
+    std::vector<int> segments;
+    std::vector<Vec3> roots;
+    for (int k = 0; k < count; ++k) {
+      segments.push_back(6 + static_cast<int>(u(rng) * 11));
+      roots.push_back(coplanar ? Vec3(0.06 * k, 0, 0)
+                               : Vec3(0.08 * k + 0.04 * u(rng), 0.08 * u(rng), 0));
+    }
+    SerialChains sc(segments, roots);
+    VecX q = coplanar ? VecX::Zero(sc.nq()) : random_q(rng, sc.nq(), 0.05);
+    sc.fk(q);
+    std::vector<P3> P0(static_cast<std::size_t>(count));
+    for (int k = 0; k < count; ++k) P0[static_cast<std::size_t>(k)] = sc.points(static_cast<std::size_t>(k));
+    // non-intersecting start (with radii)
+    std::vector<double> radius(static_cast<std::size_t>(count));
+    for (auto& r : radius) r = u(rng) < 0.5 ? 0.0 : 0.005 + 0.01 * u(rng);
+    bool clear = true;
+    for (int i = 0; i < count; ++i)
+      for (int j = i + 1; j < count; ++j)
+        clear = clear && topocoords::chain_distance(P0[static_cast<std::size_t>(i)], P0[static_cast<std::size_t>(j)]) >
+                             radius[static_cast<std::size_t>(i)] + radius[static_cast<std::size_t>(j)] + 0.012;
+    if (!clear) continue;
+    TopologyStep<double> step(sc.nq());
+    std::vector<int> ch;
+    for (int k = 0; k < count; ++k) {
+      ch.push_back(step.add_chain(sc.chains[static_cast<std::size_t>(k)].size()));
+      step.set_chain_radius(ch.back(), radius[static_cast<std::size_t>(k)]);
+    }
+    // tasks: pair (0, 1) tracks random coordinates; pair (0, 2) (if any) writhe tracking with a bound
+    const int pair_task = step.add_pair_tracking(ch[0], ch[1]);
+    TopologyCoordinates<double> target;
+    target.writhe = (u(rng) < 0.5 ? -1 : 1) * (0.3 + u(rng));
+    target.density = (u(rng) - 0.5) * 1.5;
+    target.center = Eigen::Vector2d(4 * (u(rng) - 0.5), 4 * (u(rng) - 0.5));
+    int writhe_task = -1;
+    double limit = 0;
+    if (count == 3) {
+      writhe_task = step.add_writhe_tracking({{ch[0], ch[2]}, {ch[1], ch[2]}}, {1.0, 1.0});
+      limit = 0.3 + 0.4 * u(rng);
+      step.add_writhe_bound(ch[1], ch[2], limit);
+    }
+    const int frames = 300;
+    for (int f = 1; f <= frames; ++f) {
+      for (int k = 0; k < count; ++k) step.set_chain(ch[static_cast<std::size_t>(k)], P0[static_cast<std::size_t>(k)], sc.jacobian(static_cast<std::size_t>(k)));
+      TopologyCoordinates<double> c = target;
+      c.writhe *= std::min(1.0, 2.0 * f / frames);
+      step.set_target(pair_task, c);
+      if (writhe_task >= 0) step.set_writhe_target(writhe_task, 1.5);
+      const VecX dq = step.solve(q, SceneKinematics{&sc});
+      ++steps;
+      const StepStatus st = step.report().status;
+      REQUIRE(st != StepStatus::InvalidInput);
+      REQUIRE(st != StepStatus::QpFailed);
+      if (st == StepStatus::NoSafeStep) ++no_safe;
+      if (step.report().step_scale < 1) ++stalls;
+      failed_swept += step.report().certify_failed_swept;
+      failed_penetration += step.report().certify_failed_penetration;
+      failed_bound += step.report().certify_failed_writhe_bound;
+      resolves += step.report().certify_resolves;
+      q += dq;
+      sc.fk(q);
+      std::vector<P3> P1(static_cast<std::size_t>(count));
+      for (int k = 0; k < count; ++k) P1[static_cast<std::size_t>(k)] = sc.points(static_cast<std::size_t>(k));
+      for (int i = 0; i < count; ++i) {
+        for (int j = i + 1; j < count; ++j) {
+          const auto si = static_cast<std::size_t>(i), sj = static_cast<std::size_t>(j);
+          const double rr = radius[si] + radius[sj];
+          const auto r = topocoords::swept_contact(P0[si], P1[si], P0[sj], P1[sj], rr);
+          min_clearance = std::min(min_clearance, r.lower_bound - rr);
+          if (r.contact) ++contacts;
+        }
+      }
+      // the eq. (7) bound on the tracked pair, actual values: |T1| <= max(s, |T0|) (+1e-9 relaxed)
+      const MatX T0 = topocoords::writhe_matrix(P0[0], P0[1]), T1 = topocoords::writhe_matrix(P1[0], P1[1]);
+      for (Eigen::Index k = 0; k < T0.size(); ++k) {
+        const double allowed = std::abs(T0(k)) > 0.2 ? std::abs(T0(k)) + 1e-9 : 0.2;
+        if (std::abs(T1(k)) > allowed) ++penetration_violations;
+      }
+      if (count == 3) {
+        const double w0 = std::abs(topocoords::writhe_matrix(P0[1], P0[2]).sum());
+        const double w1 = std::abs(topocoords::writhe_matrix(P1[1], P1[2]).sum());
+        const double allowed = w0 > limit ? w0 + 1e-9 : limit;
+        if (w1 > allowed) ++bound_violations;
+      }
+      P0 = P1;
+    }
+  }
+  CAPTURE(scenes, steps, contacts, bound_violations, penetration_violations, stalls, no_safe, min_clearance);
+  WARN("random scenes: " << steps << " steps, " << stalls << " shortened, " << no_safe
+                         << " without a safe step, min clearance " << min_clearance
+                         << "; failed checks: swept " << failed_swept << ", penetration "
+                         << failed_penetration << ", writhe bound " << failed_bound
+                         << "; re-solves " << resolves);
+  CHECK(steps > 0);
+  CHECK(contacts == 0);
+  CHECK(bound_violations == 0);
+  CHECK(penetration_violations == 0);
+}
