@@ -1,4 +1,4 @@
-// Benchmarks for topocoords/chain.hpp: forward kinematics and point Jacobians per frame, through
+// Benchmarks for topocoords/kinematics/: forward kinematics and point Jacobians per frame, through
 // the allocation-free _into path, for the 42-DOF humanoid and the 288-DOF octopus.
 //
 // Run: bench_chain --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
@@ -14,7 +14,8 @@
 
 #include <Eigen/Core>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 
 namespace {
 

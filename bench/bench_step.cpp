@@ -29,7 +29,8 @@
 #include <string>
 #include <vector>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 
 namespace {

@@ -55,9 +55,9 @@
 #include <Eigen/Geometry>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/kinematics.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 

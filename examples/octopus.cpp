@@ -31,8 +31,9 @@
 #include <vector>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 

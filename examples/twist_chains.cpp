@@ -49,9 +49,10 @@
 #include <Eigen/Core>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 

@@ -1,4 +1,4 @@
-// Tests for topocoords/chain.hpp: forward kinematics against closed forms and an AngleAxis oracle,
+// Tests for topocoords/kinematics: forward kinematics against closed forms and an AngleAxis oracle,
 // analytic point Jacobians against central differences and AutoDiff, trees and shared paths,
 // root transforms and offsets, the centre of mass, allocation-free _into paths, bad input.
 //
@@ -28,7 +28,8 @@ void chain_test_eigen_assert_failed(const char* condition, const char* file, int
 #include <Eigen/Geometry>
 #include <unsupported/Eigen/AutoDiff>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 
 // ---------------------------------------------------------------------------------------------
 // Allocation counting.
@@ -570,7 +571,7 @@ TEST_CASE("chain: float and long double agree with double", "[chain]") {
 TEST_CASE("chain: ball joint near zero angle and across the series threshold", "[chain]") {
   const auto tree = topocoords::make_serial_chain<double>(2, JointType::Ball, 0.5);
   const auto chain = topocoords::point_path(tree, 0, tree.num_links() - 1);
-  const double threshold = std::sqrt(topocoords::detail::chain::small_angle_squared<double>());
+  const double threshold = std::sqrt(topocoords::detail::kinematics::small_angle_squared<double>());
   std::mt19937_64 rng(19);
   for (double t :
        {0.0, 1e-300, 1e-12, 1e-6, threshold * (1 - 1e-9), threshold * (1 + 1e-9), 1e-2, 1.0, 3.0}) {

@@ -9,8 +9,9 @@
 #include <random>
 #include <vector>
 
-#include "topocoords/chain.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 
 namespace {
 using topocoords::JointType;

@@ -20,7 +20,8 @@
 #include <utility>
 #include <vector>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/loops.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"

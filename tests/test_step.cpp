@@ -16,7 +16,8 @@
 #include <random>
 #include <vector>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 
 // ---------------------------------------------------------------------------------------------

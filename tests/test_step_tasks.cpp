@@ -15,8 +15,9 @@
 #include <random>
 #include <vector>
 
-#include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "support/counting_new.hpp"
 

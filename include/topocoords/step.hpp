@@ -47,8 +47,8 @@
 //
 // Chains: add_chain(N, columns) registers a chain of N points whose Jacobian is given compactly
 // as 3N x columns.size(), column j being coordinate columns[j] of q (chain_jacobian_compact of
-// topocoords/chain.hpp); add_chain(N) uses all nq columns (chain_jacobian); add_constant_chain(N)
-// is an external partner that does not depend on q (no Jacobian).
+// kinematics/jacobians.hpp); add_chain(N) uses all nq columns (chain_jacobian);
+// add_constant_chain(N) is an external partner that does not depend on q (no Jacobian).
 //
 // Frame loop (the step returns dq, it does not apply it):
 //   FK(q) -> set_chain(...) for every chain -> set_target / set_kinematic_rows -> solve(q) ->

@@ -9,7 +9,8 @@
 //                    scale_writhe (S), desired_writhe_matrix (eq. 4)
 //   qp.hpp           QpProblem, QpSettings, QpResult, QpStatus, the solver concept
 //   qp/dual_active_set.hpp  the built-in solver, solve_qp
-//   chain.hpp        kinematic trees: forward kinematics, point and centre-of-mass Jacobians
+//   kinematics.hpp   kinematic trees, forward kinematics, point chains, their Jacobians
+//   kinematics/models.hpp  ready-made trees: serial body, humanoid, octopus
 //   step.hpp         TopologyStep: one frame of eq. (9) through any QP solver
 //   interpolate.hpp  keyframe interpolation in topology space
 //   loops.hpp        LoopSequence: a chain through a sequence of loops (eq. 10)
@@ -25,7 +26,8 @@
 #include "topocoords/desired.hpp"
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/dual_active_set.hpp"
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/loops.hpp"

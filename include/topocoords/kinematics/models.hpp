@@ -1,7 +1,10 @@
-// topocoords/detail/chain_models.hpp — ready-made trees for the examples, tests and benchmarks:
-// a serial chain, a 42-DOF humanoid, an octopus. Included by topocoords/chain.hpp; include that.
+// topocoords/kinematics/models.hpp — ready-made kinematic trees for examples, tests and
+// benchmarks: a serial body of n joints, a 42-DOF humanoid, an octopus (8 legs x 12 gimbals).
+// Each has an add_* form that appends it below a link of an existing tree (several bodies in one
+// tree, one q) and a make_* form that returns a tree holding it alone.
 //
 // All in metres and radians, z up, x forward, y to the left; q = 0 is the pose described.
+// Docs: docs/kinematics.md ("Ready-made models").
 #pragma once
 
 #include <cmath>
@@ -10,7 +13,7 @@
 
 #include <Eigen/Core>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics/tree.hpp"
 
 namespace topocoords {
 

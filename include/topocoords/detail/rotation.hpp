@@ -1,30 +1,25 @@
-// topocoords/detail/chain_rotation.hpp — the rotations behind chain.hpp (not included directly).
+// topocoords/detail/rotation.hpp — the rotations behind the kinematics (kinematics/tree.hpp):
+// Rodrigues' formula for the revolute axes and the exponential map of SO(3) with its left
+// Jacobian for ball and free joints. Not included directly; docs/kinematics.md has the long form.
 //
 // Column vectors, right-handed frames, radians. skew(v) * x == v.cross(x).
 #pragma once
 
 #include <cmath>
 #include <limits>
-#include <type_traits>
 
 #include <Eigen/Core>
 
-#include "topocoords/detail/numeric.hpp"
-
 namespace topocoords {
 namespace detail {
-namespace chain {
+namespace kinematics {
 
 template <typename Scalar>
 using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
 template <typename Scalar>
 using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
 
-using detail::all_finite;
-using detail::is_finite;
-using detail::quiet_nan;
-
-/// a x b (chain.hpp needs only Eigen/Core, not Eigen/Geometry).
+/// a x b (the kinematics need only Eigen/Core, not Eigen/Geometry).
 template <typename DerivedA, typename DerivedB>
 inline Vector3<typename DerivedA::Scalar> cross(const Eigen::MatrixBase<DerivedA>& a,
                                                 const Eigen::MatrixBase<DerivedB>& b) {
@@ -104,6 +99,6 @@ inline void rotation_vector_exp(const Vector3<Scalar>& phi, Matrix3<Scalar>& rot
   left_jacobian = Matrix3<Scalar>::Identity() + b * k + c * k2;
 }
 
-}  // namespace chain
+}  // namespace kinematics
 }  // namespace detail
 }  // namespace topocoords
