@@ -223,12 +223,12 @@ Eigen::Matrix3Xd ring(int n, double r, const Vec3& c, int axis) {
   return P;
 }
 
-/// Eq. (10), one frame of a shirt: an arm of 6 gimbal segments (make_serial_chain, along x)
+/// Eq. (10), one frame of a shirt: an arm of 6 gimbal segments (make_serial_body, along x)
 /// tracking the total writhe with a 16-segment ring around its middle (target 0.6), a guard on
 /// the pair (6 x 16 penetration rows).
 Scene through_rings() {
   Scene s;
-  s.tree = topocoords::make_serial_chain<double>(6, JointType::Gimbal, 0.1);
+  s.tree = topocoords::make_serial_body<double>(6, JointType::Gimbal, 0.1);
   const int arm = s.add(s.link("link0"), s.link("linktip"));
   const int loop = s.add_constant(ring(16, 0.08, Vec3(0.3, 0, 0.02), 0));
   s.finish({}, {{arm, loop}}, 0.1);
@@ -241,7 +241,7 @@ Scene through_rings() {
 /// target 1, spread rows) while two other strands are held at |w| <= 0.5; guards on all 5 pairs.
 Scene bundle() {
   Scene s;
-  s.tree = topocoords::make_serial_chain<double>(12, JointType::Universal, 0.1);
+  s.tree = topocoords::make_serial_body<double>(12, JointType::Universal, 0.1);
   const int c = s.add(s.link("link0"), s.link("linktip"));
   std::vector<int> strands;
   for (int m = 0; m < 5; ++m) {

@@ -89,8 +89,8 @@ int main(int argc, char** argv) {
   rz << 0, 1, 0, -1, 0, 0, 0, 0, 1;  // the chain runs along -y
   tree.set_offset_rotation(base, rz);
   const int segments = 12;
-  const int tip = topocoords::add_serial_chain<double>(
-      tree, base, Eigen::Vector3d::Zero(), segments, topocoords::JointType::Gimbal, 0.045, "c");
+  const int tip = topocoords::add_serial_body<double>(tree, base, Eigen::Vector3d::Zero(), segments,
+                                                      topocoords::JointType::Gimbal, 0.045, "c");
   const auto chain = topocoords::point_path(tree, tree.find_link("c0"), tip);
   const Eigen::Index nq = tree.num_coordinates();
 

@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
   const int torso = tree.add_joint(topocoords::kRootLink, topocoords::JointType::Free,
                                    Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity(), "torso");
   const int segments = 8;
-  const int tip = topocoords::add_serial_chain<double>(
+  const int tip = topocoords::add_serial_body<double>(
       tree, torso, Eigen::Vector3d::Zero(), segments, topocoords::JointType::Gimbal, 0.1, "arm");
   const topocoords::PointChain<double> arm =
       topocoords::point_path(tree, tree.find_link("arm0"), tip);

@@ -226,12 +226,12 @@ int main(int argc, char** argv) {
   const auto t_start = std::chrono::steady_clock::now();
 
   Scene sc;
-  const int tip1 = topocoords::add_serial_chain<double>(sc.tree, topocoords::kRootLink,
-                                                        Eigen::Vector3d::Zero(), kSegments,
-                                                        JointType::Universal, 1.0, "a");
-  const int tip2 = topocoords::add_serial_chain<double>(sc.tree, topocoords::kRootLink,
-                                                        Eigen::Vector3d(0, 0.5, 0), kSegments,
-                                                        JointType::Universal, 1.0, "b");
+  const int tip1 =
+      topocoords::add_serial_body<double>(sc.tree, topocoords::kRootLink, Eigen::Vector3d::Zero(),
+                                          kSegments, JointType::Universal, 1.0, "a");
+  const int tip2 = topocoords::add_serial_body<double>(sc.tree, topocoords::kRootLink,
+                                                       Eigen::Vector3d(0, 0.5, 0), kSegments,
+                                                       JointType::Universal, 1.0, "b");
   sc.A = topocoords::point_path(sc.tree, sc.tree.find_link("a0"), tip1);
   sc.B = topocoords::point_path(sc.tree, sc.tree.find_link("b0"), tip2);
   const Eigen::Index nq = sc.tree.num_coordinates();

@@ -63,14 +63,14 @@ TEST_CASE("interpolate_joints: linear") {
 TEST_CASE("track_keyframe_segment: follows the coordinates and reaches the final keyframe") {
   using topocoords::kRootLink;
   topocoords::KinematicTree<double> tree;
-  const int tip_a = topocoords::add_serial_chain<double>(tree, kRootLink, Eigen::Vector3d::Zero(), 5,
-                                                         JointType::Universal, 0.1, "a");
+  const int tip_a = topocoords::add_serial_body<double>(tree, kRootLink, Eigen::Vector3d::Zero(), 5,
+                                                        JointType::Universal, 0.1, "a");
   Eigen::Matrix3d rz;
   rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
   const int base_b = tree.add_fixed(kRootLink, Eigen::Vector3d(0.25, -0.25, 0.04), "base_b");
   tree.set_offset_rotation(base_b, rz);
-  const int tip_b = topocoords::add_serial_chain<double>(tree, base_b, Eigen::Vector3d::Zero(), 5,
-                                                         JointType::Universal, 0.1, "b");
+  const int tip_b = topocoords::add_serial_body<double>(tree, base_b, Eigen::Vector3d::Zero(), 5,
+                                                        JointType::Universal, 0.1, "b");
   const auto A = topocoords::point_path(tree, tree.find_link("a0"), tip_a);
   const auto B = topocoords::point_path(tree, tree.find_link("b0"), tip_b);
   const Eigen::Index nq = tree.num_coordinates();
@@ -131,14 +131,14 @@ struct KeyframeScene {
 
   KeyframeScene() {
     using topocoords::kRootLink;
-    const int tip_a = topocoords::add_serial_chain<double>(tree, kRootLink, Eigen::Vector3d::Zero(),
-                                                           5, JointType::Universal, 0.1, "a");
+    const int tip_a = topocoords::add_serial_body<double>(tree, kRootLink, Eigen::Vector3d::Zero(),
+                                                          5, JointType::Universal, 0.1, "a");
     Eigen::Matrix3d rz;
     rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
     const int base_b = tree.add_fixed(kRootLink, Eigen::Vector3d(0.25, -0.25, 0.04), "base_b");
     tree.set_offset_rotation(base_b, rz);
-    const int tip_b = topocoords::add_serial_chain<double>(tree, base_b, Eigen::Vector3d::Zero(), 5,
-                                                           JointType::Universal, 0.1, "b");
+    const int tip_b = topocoords::add_serial_body<double>(tree, base_b, Eigen::Vector3d::Zero(), 5,
+                                                          JointType::Universal, 0.1, "b");
     A = topocoords::point_path(tree, tree.find_link("a0"), tip_a);
     B = topocoords::point_path(tree, tree.find_link("b0"), tip_b);
     nq = tree.num_coordinates();

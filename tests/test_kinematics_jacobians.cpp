@@ -61,7 +61,7 @@ std::vector<NamedModel> jacobian_models() {
   std::vector<NamedModel> models;
   std::mt19937_64 rng(20090301);
   {
-    auto t = topocoords::make_serial_chain<double>(10, JointType::Universal, 0.1);
+    auto t = topocoords::make_serial_body<double>(10, JointType::Universal, 0.1);
     auto c = topocoords::point_path(t, 0, t.num_links() - 1);
     models.push_back({"universal chain x10", t, c});
   }
@@ -81,7 +81,7 @@ std::vector<NamedModel> jacobian_models() {
     models.push_back({"gimbal chain x6, offsets", t, c});
   }
   {
-    auto t = topocoords::make_serial_chain<double>(5, JointType::Ball, 0.2);
+    auto t = topocoords::make_serial_body<double>(5, JointType::Ball, 0.2);
     auto c = topocoords::point_path(t, 0, t.num_links() - 1);
     models.push_back({"ball chain x5", t, c});
   }

@@ -81,6 +81,6 @@ TEST_CASE("kinematics: the ready-made models", "[kinematics]") {
   CHECK((pts.col(12) - reach * Vec3(std::cos(3 * pi / 4), std::sin(3 * pi / 4), 0)).norm() <=
         64 * kEps);
   // A chain of 10 universal segments.
-  CHECK(topocoords::make_serial_chain<double>(10, JointType::Universal).num_coordinates() == 20);
+  CHECK(topocoords::make_serial_body<double>(10, JointType::Universal).num_coordinates() == 20);
   CHECK(g_eigen_failures == 0);
 }

@@ -30,7 +30,7 @@ TEST_CASE("kinematics: straight chains at q = 0 lie on the x axis", "[kinematics
                          JointType::Gimbal, JointType::Ball, JointType::Free}) {
     CAPTURE(static_cast<int>(type));
     const int segments = 7;
-    const auto tree = topocoords::make_serial_chain<double>(segments, type, 0.25);
+    const auto tree = topocoords::make_serial_body<double>(segments, type, 0.25);
     REQUIRE(tree.num_links() == segments + 1);
     REQUIRE(tree.num_coordinates() == segments * topocoords::joint_dof(type));
     const auto chain = topocoords::point_path(tree, 0, tree.num_links() - 1);
@@ -151,7 +151,7 @@ TEST_CASE("kinematics: forward kinematics matches an AngleAxis oracle in long do
 
 TEST_CASE("kinematics: ball joint near zero angle and across the series threshold",
           "[kinematics]") {
-  const auto tree = topocoords::make_serial_chain<double>(2, JointType::Ball, 0.5);
+  const auto tree = topocoords::make_serial_body<double>(2, JointType::Ball, 0.5);
   const auto chain = topocoords::point_path(tree, 0, tree.num_links() - 1);
   const double threshold = std::sqrt(topocoords::detail::kinematics::small_angle_squared<double>());
   std::mt19937_64 rng(19);

@@ -206,8 +206,8 @@ RingRun run_rings(const std::vector<Eigen::Matrix3Xd>& rings, int max_frames) {
   topocoords::KinematicTree<double> tree;
   const int root = tree.add_joint(topocoords::kRootLink, topocoords::JointType::Free,
                                   Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity(), "root");
-  const int tip = topocoords::add_serial_chain<double>(tree, root, Eigen::Vector3d::Zero(), 8,
-                                                       topocoords::JointType::Gimbal, 0.1, "c");
+  const int tip = topocoords::add_serial_body<double>(tree, root, Eigen::Vector3d::Zero(), 8,
+                                                      topocoords::JointType::Gimbal, 0.1, "c");
   const auto chain = topocoords::point_path(tree, tree.find_link("c0"), tip);
   topocoords::TopologyStep<double> step(tree.num_coordinates());
   step.settings().max_step = 0.01;

@@ -47,20 +47,20 @@ struct Scene {
   topocoords::KinematicState<S> state;
 
   Scene() {
-    using topocoords::add_serial_chain;
+    using topocoords::add_serial_body;
     using topocoords::kRootLink;
-    const int tip_a = add_serial_chain<S>(tree, kRootLink, Vec3<S>::Zero(), 5, JointType::Universal,
-                                          S(0.1), "a");
+    const int tip_a =
+        add_serial_body<S>(tree, kRootLink, Vec3<S>::Zero(), 5, JointType::Universal, S(0.1), "a");
     Eigen::Matrix<S, 3, 3> rz;
     rz << S(0), S(-1), S(0), S(1), S(0), S(0), S(0), S(0), S(1);
     const int base_b = tree.add_fixed(kRootLink, Vec3<S>(S(0.25), S(-0.25), S(0.04)), "base_b");
     tree.set_offset_rotation(base_b, rz);
-    const int tip_b = add_serial_chain<S>(tree, base_b, Vec3<S>::Zero(), 5, JointType::Universal,
-                                          S(0.1), "b");
+    const int tip_b =
+        add_serial_body<S>(tree, base_b, Vec3<S>::Zero(), 5, JointType::Universal, S(0.1), "b");
     const int base_g = tree.add_fixed(kRootLink, Vec3<S>(S(0.15), S(-0.25), S(-0.06)), "base_g");
     tree.set_offset_rotation(base_g, rz);
-    const int tip_g = add_serial_chain<S>(tree, base_g, Vec3<S>::Zero(), 5, JointType::Universal,
-                                          S(0.1), "g");
+    const int tip_g =
+        add_serial_body<S>(tree, base_g, Vec3<S>::Zero(), 5, JointType::Universal, S(0.1), "g");
     a = topocoords::point_path(tree, tree.find_link("a0"), tip_a);
     b = topocoords::point_path(tree, tree.find_link("b0"), tip_b);
     g = topocoords::point_path(tree, tree.find_link("g0"), tip_g);

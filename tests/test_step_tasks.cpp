@@ -45,7 +45,7 @@ struct Chains {
       const std::string name = "c" + std::to_string(k) + "_";
       const int base = tree.add_fixed(topocoords::kRootLink, Vec3(roots[k].x(), roots[k].y(), 0), name + "base");
       tree.set_offset_rotation(base, up);
-      const int tip = topocoords::add_serial_chain<double>(tree, base, Vec3::Zero(), segments,
+      const int tip = topocoords::add_serial_body<double>(tree, base, Vec3::Zero(), segments,
                                                           JointType::Universal, 0.1, name);
       chains.push_back(topocoords::point_path(tree, tree.find_link(name + "0"), tip));
     }

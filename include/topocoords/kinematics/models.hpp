@@ -17,14 +17,14 @@
 
 namespace topocoords {
 
-/// Default joint axes for a chain whose segments run along the link's x axis:
+/// Default joint axes for a serial body whose segments run along the link's x axis:
 ///   Revolute  z            (bends in the xy-plane)
 ///   Universal z, y         (bends sideways, then up/down)
 ///   Gimbal    z, x, y      (swing, twist about the segment, swing: the twist sits in the middle,
 ///                           so gimbal lock is at a twist of +-pi/2, not at a bend)
 ///   others    identity (unused).
 template <typename Scalar>
-Eigen::Matrix<Scalar, 3, 3> chain_axes_along_x(JointType type) {
+Eigen::Matrix<Scalar, 3, 3> serial_axes_along_x(JointType type) {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
   Eigen::Matrix<Scalar, 3, 3> axes = Eigen::Matrix<Scalar, 3, 3>::Identity();
   if (type == JointType::Revolute) {
@@ -40,17 +40,17 @@ Eigen::Matrix<Scalar, 3, 3> chain_axes_along_x(JointType type) {
   return axes;
 }
 
-/// Appends a serial chain of `segments` joints of `type` below `parent`: joint 0 at `base`
-/// (parent frame), joint k at (segment_length, 0, 0) from joint k-1, then a Fixed tip at
-/// (segment_length, 0, 0) from the last joint. Axes from chain_axes_along_x. Links are named
-/// prefix + "0" .. prefix + "<segments-1>" and prefix + "tip". Returns the tip link; the chain's
-/// points are point_path(tree, <first>, <tip>): segments + 1 points, one per joint plus the tip.
+/// Appends a serial body (one branch) of `segments` joints of `type` below `parent`: joint 0 at
+/// `base` (parent frame), joint k at (segment_length, 0, 0) from joint k-1, then a Fixed tip at
+/// (segment_length, 0, 0) from the last joint. Axes from serial_axes_along_x. Links are named
+/// prefix + "0" .. prefix + "<segments-1>" and prefix + "tip". Returns the tip link; the body's
+/// chain is point_path(tree, <first>, <tip>): segments + 1 points, one per joint plus the tip.
 template <typename Scalar>
-int add_serial_chain(KinematicTree<Scalar>& tree, int parent,
-                     const Eigen::Matrix<Scalar, 3, 1>& base, int segments, JointType type,
-                     const Scalar& segment_length, const std::string& prefix = "link") {
+int add_serial_body(KinematicTree<Scalar>& tree, int parent,
+                    const Eigen::Matrix<Scalar, 3, 1>& base, int segments, JointType type,
+                    const Scalar& segment_length, const std::string& prefix = "link") {
   using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
-  const Eigen::Matrix<Scalar, 3, 3> axes = chain_axes_along_x<Scalar>(type);
+  const Eigen::Matrix<Scalar, 3, 3> axes = serial_axes_along_x<Scalar>(type);
   int link = parent;
   for (int k = 0; k < segments; ++k) {
     const Vector3 offset = k == 0 ? base : Vector3(segment_length, Scalar(0), Scalar(0));
@@ -60,14 +60,14 @@ int add_serial_chain(KinematicTree<Scalar>& tree, int parent,
   return tree.add_fixed(link, tip_offset, prefix + "tip");
 }
 
-/// A tree holding one serial chain from the root frame's origin along +x (links 0 .. segments,
-/// the last one the tip): add_serial_chain on an empty tree.
+/// A tree holding one serial body from the root frame's origin along +x (links 0 .. segments,
+/// the last one the tip): add_serial_body on an empty tree.
 template <typename Scalar = double>
-KinematicTree<Scalar> make_serial_chain(int segments, JointType type,
-                                        const Scalar& segment_length = Scalar(0.1)) {
+KinematicTree<Scalar> make_serial_body(int segments, JointType type,
+                                       const Scalar& segment_length = Scalar(0.1)) {
   KinematicTree<Scalar> tree;
-  add_serial_chain<Scalar>(tree, kRootLink, Eigen::Matrix<Scalar, 3, 1>::Zero(), segments, type,
-                           segment_length);
+  add_serial_body<Scalar>(tree, kRootLink, Eigen::Matrix<Scalar, 3, 1>::Zero(), segments, type,
+                          segment_length);
   return tree;
 }
 
@@ -216,7 +216,7 @@ int add_octopus(KinematicTree<Scalar>& tree, int parent,
   using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
   const int mantle = tree.add_joint(parent, root, position, Matrix3::Identity(), prefix + "mantle");
   tree.set_mass(mantle, Scalar(2));
-  const Matrix3 axes = chain_axes_along_x<Scalar>(type);
+  const Matrix3 axes = serial_axes_along_x<Scalar>(type);
   const double pi = 3.14159265358979323846;
   for (int i = 0; i < legs; ++i) {
     const double angle = 2.0 * pi * double(i) / double(legs);
