@@ -37,8 +37,9 @@
 
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -89,8 +90,8 @@ int main(int argc, char** argv) {
   rz << 0, 1, 0, -1, 0, 0, 0, 0, 1;  // the chain runs along -y
   tree.set_offset_rotation(base, rz);
   const int segments = 12;
-  const int tip = topocoords::add_serial_chain<double>(
-      tree, base, Eigen::Vector3d::Zero(), segments, topocoords::JointType::Gimbal, 0.045, "c");
+  const int tip = topocoords::add_serial_body<double>(tree, base, Eigen::Vector3d::Zero(), segments,
+                                                      topocoords::JointType::Gimbal, 0.045, "c");
   const auto chain = topocoords::point_path(tree, tree.find_link("c0"), tip);
   const Eigen::Index nq = tree.num_coordinates();
 

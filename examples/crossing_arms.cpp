@@ -56,9 +56,9 @@
 
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/kinematics.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 

@@ -32,8 +32,9 @@
 
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
-#include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 

@@ -8,7 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 
 namespace topocoords_test {
 
@@ -27,7 +28,7 @@ struct SerialChains {
       const std::string name = "c" + std::to_string(k) + "_";
       const int base = tree.add_fixed(topocoords::kRootLink, roots[k], name + "base");
       tree.set_offset_rotation(base, up);
-      const int tip = topocoords::add_serial_chain<double>(
+      const int tip = topocoords::add_serial_body<double>(
           tree, base, Eigen::Vector3d::Zero(), segments[k], topocoords::JointType::Universal, segment, name);
       chains.push_back(topocoords::point_path(tree, tree.find_link(name + "0"), tip));
     }
