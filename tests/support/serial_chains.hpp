@@ -19,7 +19,7 @@ struct SerialChains {
   topocoords::KinematicState<double> state;
 
   /// Chain k stands at roots[k] (x, y, 0), with `segments[k]` universal-joint segments of
-  /// length `segment`; its first joint's axes are those of add_serial_chain turned to z.
+  /// length `segment`; its first joint's axes are those of add_serial_body turned to z.
   SerialChains(const std::vector<int>& segments, const std::vector<Eigen::Vector3d>& roots,
                double segment = 0.1) {
     Eigen::Matrix3d up;  // x -> z
