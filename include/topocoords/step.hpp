@@ -785,7 +785,6 @@ class TopologyStep {
     bool ok = true;
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     for (Pair& p : model_.pairs) {
-      if (p.skipped) continue;
       if (p.distance_guard && !certify_swept(p, tighten)) ok = false;
     }
     Scalar worst_bound = -inf;
@@ -882,9 +881,16 @@ class TopologyStep {
       if (sw::box_gap(box_a, bj) >= base) continue;
       for (Index i = 0; i < p.n1; ++i) {
         const Index k = i + p.n1 * j;
-        const auto state = p.guard.state[static_cast<std::size_t>(k)];
+        // a pair skipped by the far-pair rule has no guard data: it was farther than
+        // far_distance, so base is its threshold
+        const auto state = p.skipped ? detail::step_guard::SegmentPairState::Far
+                                     : p.guard.state[static_cast<std::size_t>(k)];
         if (state == detail::step_guard::SegmentPairState::Adjacent) continue;
-        const Scalar start = p.guard.distance(k);
+        if (p.skipped && (A.points.col(i) == B.points.col(j) || A.points.col(i) == B.points.col(j + 1) ||
+                          A.points.col(i + 1) == B.points.col(j) || A.points.col(i + 1) == B.points.col(j + 1))) {
+          continue;
+        }
+        const Scalar start = p.skipped ? std::numeric_limits<Scalar>::infinity() : p.guard.distance(k);
         const Scalar threshold = std::min(base, start - slip);
         const V3 a0 = A.points.col(i), a1 = A.points.col(i + 1);
         const V3 e0 = A.trial_points.col(i), e1 = A.trial_points.col(i + 1);
@@ -900,7 +906,7 @@ class TopologyStep {
         if (r.lower_bound >= threshold) continue;
         ok = false;
         ++report_.certify_failed_swept;
-        if (!tighten) return false;
+        if (!tighten || p.skipped) return false;
         if (state == detail::step_guard::SegmentPairState::Row) {
           p.guard.tightening(k) += Scalar(1.5) * std::max(threshold - r.value, Scalar(0)) +
                                    Scalar(0.1) * settings_.guard.margin;

@@ -13,7 +13,9 @@ foreach(_src IN LISTS _tc_fuzz_sources)
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/..")
   target_compile_definitions(${_name} PRIVATE TOPOCOORDS_ENABLE_ENSURE=1)
-  target_compile_options(${_name} PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined
+  # -Wno-pass-failed: at -O1 under the sanitizers clang cannot honour the kernels' vectorisation
+  # hints, which -Werror would turn into errors.
+  target_compile_options(${_name} PRIVATE -g -O1 -Wno-pass-failed -fsanitize=fuzzer,address,undefined
                                           -fno-sanitize-recover=all)
   target_link_options(${_name} PRIVATE -fsanitize=fuzzer,address,undefined)
 endforeach()

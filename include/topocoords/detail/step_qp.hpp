@@ -537,7 +537,7 @@ class StepQpAssembly {
         Scalar bound = std::max(backed_off, std::abs(t));
         if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(std::abs(t), backed_off));
         if (settings.drop_inactive_rows && step < inf && tightening == Scalar(0) &&
-            std::abs(t) + reach(pair.dT_dq.row(k), step) < backed_off) {
+            std::abs(t) + (pair.dT_dq.cols() == 0 ? Scalar(0) : reach(pair.dT_dq.row(k), step)) < backed_off) {
           p.l(row) = -inf;  // a free row: C keeps finite stale values, never read
           p.u(row) = inf;
           ++dropped_rows_;
