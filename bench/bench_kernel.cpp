@@ -1,24 +1,71 @@
 // Benchmarks of the writhe kernels: segment_gli (scalar) and its gradient, writhe_matrix and
-// self_writhe_matrix (batched, float and double), and the textbook baseline: the 4-arcsin
-// Klenin–Langowski formula over Eigen vectors, looped over all pairs, in this same binary.
-// Counters: pairs/s (segment pairs per second) and, for the batched kernel, risky = the fraction
-// of pairs handed to the scalar kernel. Run:
+// self_writhe_matrix (batched, float and double), and two baselines in this same binary: the
+// textbook 4-arcsin Klenin–Langowski formula over Eigen vectors looped over all pairs, and the
+// same formula as a plain scalar per-pair loop over raw arrays (the way published linking-number
+// codes are written), used for the character-sized matrices. Counters: pairs/s (segment pairs
+// per second) and, for the batched kernel, risky = the fraction of pairs recomputed by the
+// scalar segment_gli, alt = the fraction evaluated with the other diagonal split. Every row is
+// labelled with the compiler, instruction set and preset that built it (the kernel is compiled
+// with the user's flags: docs/performance.md has a table per flag set). Run:
 //   bench_kernel --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "topocoords/gli.hpp"
 #include "topocoords/writhe.hpp"
 
+#if __has_include("topocoords/parallel.hpp")
+#define TOPOCOORDS_BENCH_HAVE_PARALLEL 1
+#include "topocoords/parallel.hpp"
+#else
+#define TOPOCOORDS_BENCH_HAVE_PARALLEL 0
+#endif
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+
+#define TOPOCOORDS_BENCH_STR2(x) #x
+#define TOPOCOORDS_BENCH_STR(x) TOPOCOORDS_BENCH_STR2(x)
+
+/// Which build made these numbers: the preset (passed as -DTOPOCOORDS_BENCH_PRESET=name by the
+/// benchmark presets of CMakePresets.json), the compiler and the instruction set it targets.
+std::string build_label() {
+  std::string s;
+#if defined(TOPOCOORDS_BENCH_PRESET)
+  s += TOPOCOORDS_BENCH_STR(TOPOCOORDS_BENCH_PRESET);
+#else
+  s += "no-preset";
+#endif
+#if defined(__clang__)
+  s += " clang-" + std::to_string(__clang_major__);
+#elif defined(__GNUC__)
+  s += " gcc-" + std::to_string(__GNUC__);
+#endif
+#if defined(__AVX512F__)
+  s += " avx512";
+#elif defined(__AVX2__)
+  s += " avx2";
+#elif defined(__AVX__)
+  s += " avx";
+#elif defined(__SSE2__)
+  s += " sse2";
+#else
+  s += " generic";
+#endif
+#if defined(__FMA__)
+  s += "+fma";
+#endif
+  return s;
+}
 
 /// Reflected random walk of n steps in [-1, 1]^3 with step `step` (chain-like input; two such
 /// chains are intertwined in the same box).
@@ -80,9 +127,60 @@ Eigen::MatrixXd textbook_writhe_matrix(const Eigen::Matrix3Xd& P1, const Eigen::
   return T;
 }
 
+/// The same formula as a plain C-style per-pair function on raw xyz arrays (how published
+/// linking-number codes write it: no vector library, one pair per call).
+void plain_cross(const double* p, const double* q, double* r) {
+  r[0] = p[1] * q[2] - p[2] * q[1];
+  r[1] = p[2] * q[0] - p[0] * q[2];
+  r[2] = p[0] * q[1] - p[1] * q[0];
+}
+void plain_normalise(double* v) {
+  const double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+  if (n > 0) {
+    v[0] /= n;
+    v[1] /= n;
+    v[2] /= n;
+  }
+}
+double plain_dot(const double* p, const double* q) { return p[0] * q[0] + p[1] * q[1] + p[2] * q[2]; }
+double plain_asin(double x) { return std::asin(x < -1 ? -1 : (x > 1 ? 1 : x)); }
+double plain_gli(const double* a, const double* b, const double* c, const double* d) {
+  double r13[3], r14[3], r23[3], r24[3], n1[3], n2[3], n3[3], n4[3], u[3], v[3], w[3];
+  for (int k = 0; k < 3; ++k) {
+    r13[k] = c[k] - a[k];
+    r14[k] = d[k] - a[k];
+    r23[k] = c[k] - b[k];
+    r24[k] = d[k] - b[k];
+    u[k] = d[k] - c[k];
+    v[k] = b[k] - a[k];
+  }
+  plain_cross(r13, r14, n1);
+  plain_cross(r14, r24, n2);
+  plain_cross(r24, r23, n3);
+  plain_cross(r23, r13, n4);
+  plain_normalise(n1);
+  plain_normalise(n2);
+  plain_normalise(n3);
+  plain_normalise(n4);
+  const double omega = plain_asin(plain_dot(n1, n2)) + plain_asin(plain_dot(n2, n3)) +
+                       plain_asin(plain_dot(n3, n4)) + plain_asin(plain_dot(n4, n1));
+  plain_cross(u, v, w);
+  return (plain_dot(w, r13) > 0 ? omega : -omega) / (4 * kPi);
+}
+
 void set_pair_rate(benchmark::State& state, double pairs_per_iteration) {
   state.counters["pairs/s"] = benchmark::Counter(
       pairs_per_iteration * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.SetLabel(build_label());
+}
+
+template <class S>
+void set_lane_counters(benchmark::State& state, const topocoords::WritheWorkspace<S>& ws,
+                       double pairs) {
+  state.counters["risky"] = double(ws.last_recomputed()) / pairs;
+#if TOPOCOORDS_BENCH_HAVE_PARALLEL
+  state.counters["alt"] = double(ws.last_alternate()) / pairs;
+#endif
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -141,7 +239,7 @@ void BM_writhe_matrix(benchmark::State& state) {
     benchmark::DoNotOptimize(T.data());
   }
   set_pair_rate(state, double(n) * n);
-  state.counters["risky"] = double(ws.last_recomputed()) / (double(n) * n);
+  set_lane_counters(state, ws, double(n) * n);
 }
 BENCHMARK_TEMPLATE(BM_writhe_matrix, double)
     ->Arg(8)
@@ -162,7 +260,9 @@ BENCHMARK_TEMPLATE(BM_writhe_matrix, float)
     ->Arg(4096)
     ->Unit(benchmark::kMicrosecond);
 
-/// The allocating form (a fresh matrix and scratch per call).
+/// The allocating form (a fresh matrix and scratch per call). At 4000 x 4000 the result is
+/// 128 MB: every call maps fresh pages (glibc serves blocks this large with mmap), so this row
+/// measures first-touch page faults as much as the kernel (docs/performance.md).
 void BM_writhe_matrix_alloc(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const auto P1 = random_walk<double>(3, n, chain_step(n));
@@ -173,7 +273,22 @@ void BM_writhe_matrix_alloc(benchmark::State& state) {
   }
   set_pair_rate(state, double(n) * n);
 }
-BENCHMARK(BM_writhe_matrix_alloc)->Arg(16)->Arg(1000)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_writhe_matrix_alloc)->Arg(16)->Arg(1000)->Arg(4000)->Unit(benchmark::kMillisecond);
+
+/// writhe_matrix_into at the same size for the alloc row (a reused result).
+void BM_writhe_matrix_into_large(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const auto P1 = random_walk<double>(3, n, chain_step(n));
+  const auto P2 = random_walk<double>(4, n, chain_step(n));
+  topocoords::WritheWorkspace<double> ws;
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(n, n);
+  for (auto _ : state) {
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    benchmark::DoNotOptimize(T.data());
+  }
+  set_pair_rate(state, double(n) * n);
+}
+BENCHMARK(BM_writhe_matrix_into_large)->Arg(4000)->Unit(benchmark::kMillisecond);
 
 /// Worst case for the risky path: independent random points (every segment crosses the box).
 template <class S>
@@ -190,7 +305,7 @@ void BM_writhe_matrix_random_segments(benchmark::State& state) {
     benchmark::DoNotOptimize(T.data());
   }
   set_pair_rate(state, double(n) * n);
-  state.counters["risky"] = double(ws.last_recomputed()) / (double(n) * n);
+  set_lane_counters(state, ws, double(n) * n);
 }
 BENCHMARK_TEMPLATE(BM_writhe_matrix_random_segments, double)
     ->Arg(1000)
@@ -217,6 +332,85 @@ void BM_writhe_matrix_scalar_loop(benchmark::State& state) {
 }
 BENCHMARK(BM_writhe_matrix_scalar_loop)->Arg(1000)->Unit(benchmark::kMicrosecond);
 
+// ----- character-sized matrices: an arm of N points against a torso of N points, 256 frames --
+
+constexpr int kFrames = 256;
+
+/// 256 different (arm, torso) pairs of N points each: short walks of step 0.3 in the unit box.
+std::vector<Eigen::Matrix3Xd> small_chains(std::uint64_t seed, int points) {
+  std::vector<Eigen::Matrix3Xd> out;
+  for (int f = 0; f < 2 * kFrames; ++f) {
+    out.push_back(random_walk<double>(seed + 17 * static_cast<std::uint64_t>(f), points - 1, 0.3));
+  }
+  return out;
+}
+
+/// writhe_matrix_into of every frame (one workspace, one result matrix, both reused).
+void BM_small_writhe_matrix(benchmark::State& state) {
+  const int N = static_cast<int>(state.range(0));
+  const auto chains = small_chains(100, N);
+  topocoords::WritheWorkspace<double> ws;
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
+  for (auto _ : state) {
+    double acc = 0;
+    for (int f = 0; f < kFrames; ++f) {
+      topocoords::writhe_matrix_into(chains[2 * f], chains[2 * f + 1], T, ws);
+      acc += T(0, 0);
+    }
+    benchmark::DoNotOptimize(acc);
+  }
+  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+}
+BENCHMARK(BM_small_writhe_matrix)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
+
+/// The plain scalar per-pair loop (Klenin–Langowski on raw arrays) over the same frames.
+void BM_small_plain_loop(benchmark::State& state) {
+  const int N = static_cast<int>(state.range(0));
+  const auto chains = small_chains(100, N);
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
+  for (auto _ : state) {
+    double acc = 0;
+    for (int f = 0; f < kFrames; ++f) {
+      const double* p = chains[2 * f].data();
+      const double* q = chains[2 * f + 1].data();
+      for (int j = 0; j + 1 < N; ++j) {
+        for (int i = 0; i + 1 < N; ++i) {
+          T(i, j) = plain_gli(p + 3 * i, p + 3 * i + 3, q + 3 * j, q + 3 * j + 3);
+        }
+      }
+      acc += T(0, 0);
+    }
+    benchmark::DoNotOptimize(acc);
+  }
+  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+}
+BENCHMARK(BM_small_plain_loop)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
+
+/// segment_gli per pair over the same frames (the library's scalar kernel).
+void BM_small_segment_gli_loop(benchmark::State& state) {
+  const int N = static_cast<int>(state.range(0));
+  const auto chains = small_chains(100, N);
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
+  for (auto _ : state) {
+    double acc = 0;
+    for (int f = 0; f < kFrames; ++f) {
+      const Eigen::Matrix3Xd& P = chains[2 * f];
+      const Eigen::Matrix3Xd& Q = chains[2 * f + 1];
+      for (int j = 0; j + 1 < N; ++j) {
+        for (int i = 0; i + 1 < N; ++i) {
+          T(i, j) = topocoords::segment_gli(P.col(i), P.col(i + 1), Q.col(j), Q.col(j + 1));
+        }
+      }
+      acc += T(0, 0);
+    }
+    benchmark::DoNotOptimize(acc);
+  }
+  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+}
+BENCHMARK(BM_small_segment_gli_loop)->Arg(8)->Unit(benchmark::kMicrosecond);
+
+// ----- self-writhe --------------------------------------------------------------------------
+
 template <class S>
 void BM_self_writhe_matrix(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -231,15 +425,59 @@ void BM_self_writhe_matrix(benchmark::State& state) {
   }
   // Counted as n*n entries of the result (half of them are computed, half mirrored).
   set_pair_rate(state, double(n) * n);
-  state.counters["risky"] = double(ws.last_recomputed()) / (double(n) * n / 2);
+  set_lane_counters(state, ws, double(n) * n / 2);
 }
 BENCHMARK_TEMPLATE(BM_self_writhe_matrix, double)
+    ->Arg(16)
     ->Arg(64)
     ->Arg(256)
     ->Arg(1000)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_TEMPLATE(BM_self_writhe_matrix, float)->Arg(1000)->Unit(benchmark::kMicrosecond);
 
+// ----- threads ------------------------------------------------------------------------------
+
+#if TOPOCOORDS_BENCH_HAVE_PARALLEL
+/// writhe_matrix_into with ParallelSettings{threads = range(1)} (std::thread, the default hook);
+/// wall time. range(2) = 1: random segments, 0: chain-like.
+void BM_writhe_matrix_threads(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const bool random = state.range(2) != 0;
+  const auto P1 = random ? random_points<double>(5, n + 1) : random_walk<double>(3, n, chain_step(n));
+  const auto P2 = random ? random_points<double>(6, n + 1) : random_walk<double>(4, n, chain_step(n));
+  topocoords::WritheWorkspace<double> ws;
+  topocoords::ParallelSettings par;
+  par.threads = static_cast<int>(state.range(1));
+  ws.set_parallel(par);
+  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(n, n);
+  for (auto _ : state) {
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    benchmark::DoNotOptimize(T.data());
+  }
+  set_pair_rate(state, double(n) * n);
+}
+BENCHMARK(BM_writhe_matrix_threads)
+    ->Args({2000, 1, 0})
+    ->Args({2000, 2, 0})
+    ->Args({2000, 1, 1})
+    ->Args({2000, 2, 1})
+    ->Args({256, 1, 0})
+    ->Args({256, 2, 0})
+    ->Args({512, 1, 0})
+    ->Args({512, 2, 0})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+#endif
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) {
+    return 1;
+  }
+  benchmark::AddCustomContext("topocoords_build", build_label());
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
