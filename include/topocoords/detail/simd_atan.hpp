@@ -1,7 +1,6 @@
-// topocoords/detail/simd_atan.hpp — a branch-free atan2 for float and double that compilers
-// vectorise inside loops (selects and one division, no calls, no tables).
-//
-// Not part of the public API; used by the batched writhe kernel (topocoords/writhe.hpp).
+// topocoords/detail/simd_atan.hpp — a branch-free atan2 for float and double on the vectors
+// of detail/simd.hpp (selects and one division, no calls, no tables), and its scalar lane.
+// Not part of the public API; used by the batched writhe kernels (topocoords/writhe.hpp).
 //
 // Method: the usual octant reduction. With ax = |x|, ay = |y|, t = min(ax, ay) / max(ax, ay) is
 // in [0, 1] and atan(t) = t + t z P(z), z = t^2; then atan2 follows from
@@ -9,16 +8,16 @@
 // P is a polynomial in z of degree 19 (double) or 8 (float) that interpolates
 // (atan(sqrt(z)) - sqrt(z)) / z^(3/2) at the Chebyshev nodes of z in [0, 1]. The coefficients
 // were computed for topocoords with mpmath at 60 digits (Vandermonde solve at the 20 resp. 9
-// nodes, then rounded to the target type). Measured maximum error of atan(t) over [0, 1]:
-// 1.4 ulp (double, degree 19), 1.0 ulp (float, degree 8, evaluated in float); the reduction
-// adds at most 1 ulp of pi/2.
+// nodes, then rounded to the target type). Maximum error of atan2 (tests/test_gli.cpp measures
+// it at every width the build has): docs/math.md.
 //
-// Special values: NaN in either argument gives NaN; atan2(0, 0) = 0 (both signs of zero);
-// infinite arguments give NaN (the writhe kernel never passes them). Not IEEE-complete on
-// purpose: it is an inner-loop helper, not a libm replacement.
+// Special values: atan2(+-0, +-0) = 0; finite arguments only (the writhe kernels never pass
+// others). Not IEEE-complete on purpose: it is an inner-loop helper, not a libm replacement.
 #pragma once
 
 #include <limits>
+
+#include "topocoords/detail/simd.hpp"
 
 namespace topocoords {
 namespace detail {
@@ -52,54 +51,65 @@ struct AtanPoly<float> {
   static constexpr float pi = 3.14159265358979323846f;
 };
 
+/// One Horner chain over the coefficients c[k], c[k - 2], ..., c[stop] (k >= stop, same parity),
+/// unrolled at compile time (gcc -O2 does not unroll the equivalent loop).
+template <class Ops, class T, int k, int stop>
+struct AtanHorner {
+  static TOPOCOORDS_SIMD_INLINE typename Ops::V eval(typename Ops::V acc, typename Ops::V z2) {
+    return AtanHorner<Ops, T, k - 2, stop>::eval(
+        Ops::fmadd(acc, z2, Ops::set1(AtanPoly<T>::c[k - 2])), z2);
+  }
+};
+template <class Ops, class T, int stop>
+struct AtanHorner<Ops, T, stop, stop> {
+  static TOPOCOORDS_SIMD_INLINE typename Ops::V eval(typename Ops::V acc, typename Ops::V) {
+    return acc;
+  }
+};
+
 /// P(z) by Horner in z^2 on the even and odd coefficients (two independent chains, half the
-/// latency of plain Horner).
-template <class T>
-inline T atan_poly(T z) {
+/// latency of plain Horner), on a vector of the SIMD layer (detail/simd.hpp).
+template <class Ops, class T>
+TOPOCOORDS_SIMD_INLINE typename Ops::V atan_poly(typename Ops::V z) {
   using C = AtanPoly<T>;
-  const T z2 = z * z;
+  using V = typename Ops::V;
+  const V z2 = Ops::mul(z, z);
   constexpr int n = C::size;
-  T even = C::c[(n - 1) & ~1];
-  T odd = C::c[((n - 1) & 1) ? n - 1 : n - 2];
-  for (int k = ((n - 1) & ~1) - 2; k >= 0; k -= 2) {
-    even = even * z2 + C::c[k];
-  }
-  for (int k = (((n - 1) & 1) ? n - 1 : n - 2) - 2; k >= 1; k -= 2) {
-    odd = odd * z2 + C::c[k];
-  }
-  return even + z * odd;
+  constexpr int top_even = (n - 1) & ~1;
+  constexpr int top_odd = ((n - 1) & 1) ? n - 1 : n - 2;
+  const V even = AtanHorner<Ops, T, top_even, 0>::eval(Ops::set1(C::c[top_even]), z2);
+  const V odd = AtanHorner<Ops, T, top_odd, 1>::eval(Ops::set1(C::c[top_odd]), z2);
+  return Ops::fmadd(z, odd, even);
 }
 
-/// atan2(y, x) for float or double, branch-free (see the file comment for special values).
+/// atan2(y, x) lane by lane for a vector of the SIMD layer: branch-free, one division. The
+/// reduction (min / max, the octant corrections pi/2 - a, pi - r, -r) is exact, so the error is
+/// that of the polynomial (file comment). Finite arguments only (the kernels never pass others:
+/// min / max do not propagate NaN on x86); atan2(+-0, +-0) = 0.
+template <class Ops, class T>
+TOPOCOORDS_SIMD_INLINE typename Ops::V atan2_lanes(typename Ops::V y, typename Ops::V x) {
+  using C = AtanPoly<T>;
+  using V = typename Ops::V;
+  const V zero = Ops::set1(T(0));
+  const V ax = Ops::abs(x);
+  const V ay = Ops::abs(y);
+  const V num = Ops::min(ax, ay);
+  const V den = Ops::max(ax, ay);
+  // den == 0 only when both are zero (then t = 0).
+  const V safe = Ops::select(Ops::eq(den, zero), Ops::set1(std::numeric_limits<T>::min()), den);
+  const V t = Ops::div(num, safe);
+  const V z = Ops::mul(t, t);
+  const V a = Ops::fmadd(Ops::mul(t, z), atan_poly<Ops, T>(z), t);
+  const V r = Ops::select(Ops::gt(ay, ax), Ops::sub(Ops::set1(C::half_pi), a), a);
+  const V s = Ops::select(Ops::lt(x, zero), Ops::sub(Ops::set1(C::pi), r), r);
+  return Ops::select(Ops::lt(y, zero), Ops::neg(s), s);
+}
+
+/// Scalar atan2 with the same polynomial and reduction (one lane of atan2_lanes).
 template <class T>
 inline T fast_atan2(T y, T x) {
-  using C = AtanPoly<T>;
-  const T ax = x < T(0) ? -x : x;
-  const T ay = y < T(0) ? -y : y;
-  const bool swap = ay > ax;
-  const T num = swap ? ax : ay;
-  const T den = swap ? ay : ax;
-  // den == 0 only when both are zero (then t = 0); NaN compares false and propagates. (Not
-  // den == 0 ? 1 : den: gcc rewrites num / 1 into a conditional division, which blocks
-  // vectorisation on SSE2.)
-  const T t = num / (den == T(0) ? std::numeric_limits<T>::min() : den);
-  const T z = t * t;
-  const T a = t + t * z * atan_poly(z);
-  // The octant corrections as r = k * a + c with constants selected (k = +-1, c in {0, pi/2,
-  // pi, 3pi/2}... applied in two steps): only constants are selected, never the result of a
-  // floating-point operation, because a conditional operation may trap under -ftrapping-math
-  // (the default) and gcc then neither if-converts nor vectorises the loop on targets without
-  // masked instructions (SSE2); gcc also sinks "unconditional" statements into the branch that
-  // uses them, so writing both sides first does not help. Multiplying by +-1 and adding 0 are
-  // exact: the values are those of the plain selects.
-  const T k1 = swap ? T(-1) : T(1);
-  const T c1 = swap ? T(C::half_pi) : T(0);
-  const T r = k1 * a + c1;
-  const T k2 = x < T(0) ? T(-1) : T(1);
-  const T c2 = x < T(0) ? T(C::pi) : T(0);
-  const T s = k2 * r + c2;
-  const T k3 = y < T(0) ? T(-1) : T(1);
-  return k3 * s;
+  using O = simd::Ops1<T>;
+  return atan2_lanes<O, T>(O::set1(y), O::set1(x)).v;
 }
 
 }  // namespace detail
