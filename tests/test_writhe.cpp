@@ -157,11 +157,14 @@ TEST_CASE("writhe_matrix: dense random segments, both kernel paths exercised", "
   topocoords::WritheWorkspace<double> ws;
   Eigen::MatrixXd T(60, 70);
   topocoords::writhe_matrix_into(P1, P2, T, ws);
-  // Some lanes were ill-conditioned for the batched formula and recomputed, most were not.
-  CHECK(ws.last_recomputed() > 0);
-  CHECK(ws.last_recomputed() < T.size() / 5);
+  // Some lanes were ill-conditioned for the batched formula and went to its fallback tiers (the
+  // other diagonal split, double-double), most were not.
+  const std::ptrdiff_t fallback = ws.last_recomputed() + ws.last_alternate() + ws.last_precise();
+  CHECK(ws.last_alternate() > 0);
+  CHECK(ws.last_precise() > 0);
+  CHECK(fallback < T.size() / 5);
   const Errors e = compare_entries(P1, P2, T);
-  CAPTURE(e.vs_ref, e.vs_gli, ws.last_recomputed());
+  CAPTURE(e.vs_ref, e.vs_gli, ws.last_recomputed(), ws.last_alternate(), ws.last_precise());
   CHECK(e.vs_ref <= kRefBar);
   CHECK(e.vs_gli <= 2 * kBar);  // both are within kBar of the reference
   // The allocating and the workspace forms agree exactly.
@@ -403,7 +406,8 @@ TEST_CASE("writhe_matrix: float fast path, long double and AutoDiff generic path
     topocoords::WritheWorkspace<float> ws;
     Eigen::MatrixXf T(30, 40);
     topocoords::writhe_matrix_into(F1, F2, T, ws);
-    CHECK(ws.last_recomputed() > 0);
+    CHECK(ws.last_alternate() > 0);
+    CHECK(ws.last_precise() > 0);
     double worst = 0, worst_gli = 0;
     for (Eigen::Index j = 0; j < 40; ++j) {
       for (Eigen::Index i = 0; i < 30; ++i) {
@@ -587,7 +591,7 @@ TEST_CASE("writhe_matrix: randomised sweep of single near-crossing pairs", "[wri
       make_crossing(rng, P1, P2, 0, 0, u01(rng), u01(rng), gap);
     }
     topocoords::writhe_matrix_into(P1, P2, T, ws);
-    recomputed += ws.last_recomputed();
+    recomputed += ws.last_recomputed() + ws.last_alternate() + ws.last_precise();
     const double r = reference(P1, 0, P2, 0);
     const double g = segment_gli(P1.col(0), P1.col(1), P2.col(0), P2.col(1));
     const double err = T(0, 0) - r, err_gli = g - r;
@@ -606,7 +610,7 @@ TEST_CASE("writhe_matrix: randomised sweep of single near-crossing pairs", "[wri
   }
   CAPTURE(worst, worst_gli, recomputed);
   CHECK(worst <= kRefBar);  // well-conditioned pairs (endpoint distance > size / 10)
-  // Both paths were taken.
+  // Both the fast path and the fallback tiers were taken.
   CHECK(recomputed > 100);
   CHECK(recomputed < 3000);
 }
@@ -678,7 +682,9 @@ TEST_CASE("writhe_matrix: the same input gives bitwise the same matrix", "[writh
   for (int run = 0; run < 3; ++run) {
     topocoords::writhe_matrix_into(P1, P2, big.block(2, 1, T.rows(), T.cols()), ws);
     CHECK((big.block(2, 1, T.rows(), T.cols()).array() == T.array()).all());
-    CHECK(ws.last_recomputed() > 0);  // the check covers the fallback pairs too
+    // The check covers the fallback tiers too.
+    CHECK(ws.last_alternate() > 0);
+    CHECK(ws.last_precise() > 0);
   }
   CHECK(big(0, 0) == -7.0);
   CHECK(big(T.rows() + 2, T.cols() + 4) == -7.0);

@@ -23,8 +23,10 @@
 // self-writhe matrix), NaN for pairs that touch a non-finite point. For float and double a
 // batched kernel (detail/writhe_gradient_kernel.hpp) evaluates the same closed form column by
 // column, sharing the edge terms between neighbouring pairs, and hands nearly touching pairs to
-// segment_gli_gradient (relative agreement ~1e-14, docs/performance-kernel.md); other scalar
-// types (long double, AutoDiff) call segment_gli_gradient for every pair.
+// segment_gli_gradient (relative agreement ~1e-14, docs/performance.md); other scalar
+// types (long double, AutoDiff) call segment_gli_gradient for every pair. A WritheWorkspace with
+// ParallelSettings (topocoords/parallel.hpp) splits large gradient blocks into tasks, with
+// bit-identical results.
 //
 // The *_into variants write into caller-owned storage; WritheGradients keeps its buffer and the
 // WritheWorkspace overloads keep the scratch, so recomputing gradients of chains of the same
@@ -34,6 +36,7 @@
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <limits>
 #include <utility>
 
@@ -161,10 +164,12 @@ inline void writhe_matrix_gradients_into(const Eigen::MatrixBase<D1>& P1,
     return;
   }
   if constexpr (detail::is_fast_writhe_scalar<S>::value) {
-    detail::batched_writhe_gradients<S>(P1, P2, false, G.g.data(), G.g.rows(), ws.scratch(),
-                                        [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
-                                          detail::gli_gradient_of_columns<S>(P1, i, P2, j, out);
-                                        });
+    detail::batched_writhe_gradients<S>(
+        P1, P2, false, G.g.data(), G.g.rows(), ws.scratch(),
+        [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
+          detail::gli_gradient_of_columns<S>(P1, i, P2, j, out);
+        },
+        ws.parallel());
   } else {
     S buf[12];
     for (Eigen::Index j = 0; j < n2; ++j) {
@@ -212,15 +217,23 @@ inline void self_writhe_matrix_gradients_into(const Eigen::MatrixBase<D>& P,
   }
   const Eigen::Index n = P.cols() - 1;
   detail::resize_gradients(G, n, n, 0, P.cols());
-  G.g.setZero();
   if (n == 0) {
     return;
   }
+  // Rows of the diagonal and of neighbours (|i - j| <= 1) are 0; every other row is written
+  // below (computed for i < j - 1, mirrored for j < i - 1), so only those are cleared.
+  for (Eigen::Index j = 0; j < n; ++j) {
+    for (Eigen::Index i = std::max<Eigen::Index>(0, j - 1); i <= std::min(n - 1, j + 1); ++i) {
+      G.g.row(i + n * j).setZero();
+    }
+  }
   if constexpr (detail::is_fast_writhe_scalar<S>::value) {
-    detail::batched_writhe_gradients<S>(P, P, true, G.g.data(), G.g.rows(), ws.scratch(),
-                                        [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
-                                          detail::gli_gradient_of_columns<S>(P, i, P, j, out);
-                                        });
+    detail::batched_writhe_gradients<S>(
+        P, P, true, G.g.data(), G.g.rows(), ws.scratch(),
+        [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
+          detail::gli_gradient_of_columns<S>(P, i, P, j, out);
+        },
+        ws.parallel());
   } else {
     S buf[12];
     for (Eigen::Index j = 2; j < n; ++j) {

@@ -13,20 +13,23 @@
 //   - Entries of segments that touch a point with a non-finite coordinate are NaN; all others
 //     are finite.
 //
-// Accuracy and speed: for float and double a batched kernel (detail/writhe_kernel.hpp)
-// computes whole columns of T with a vectorised two-triangle solid-angle formula and hands the
-// pairs that are ill-conditioned for it to segment_gli. The pairs it keeps are within 1e-15 of
-// the exact GLI (double; about 3 float eps in float; relative 1e-12 for far pairs), the others
-// are segment_gli's values, so every entry agrees with segment_gli within the accuracy bar of
+// Accuracy and speed: for float and double a batched, explicitly vectorised kernel
+// (detail/writhe_kernel.hpp; SSE2, AVX, AVX-512 or plain scalar code, whatever the compiler
+// flags enable) computes whole columns of T with a two-triangle solid-angle formula. Pairs that
+// are ill-conditioned for it are evaluated with the other diagonal split when that one is
+// well-conditioned, else handed to segment_gli. The pairs it keeps are within 1e-15 of the
+// exact GLI (double; about 3 float eps in float; relative 1e-12 for far pairs), the others are
+// segment_gli's values, so every entry agrees with segment_gli within the accuracy bar of
 // gli.hpp, and is exactly 0 where segment_gli is 0 because of a shared or coincident point
 // (pairs that segment_gli sets to 0 for being exactly coplanar or parallel come out as 0 or
 // within a few eps of it). Scaling all points by a power of two gives bit-identical results.
 // Other scalar types (long double, Eigen::AutoDiffScalar, ...) call segment_gli for every
-// pair. docs/performance-kernel.md has the measured errors and rates (double, 1000 x 1000
-// segments, -O3 -march=native: about 20x the textbook 4-arcsin loop).
+// pair. docs/performance.md has the measured errors and rates per compiler flag set.
 //
 // The *_into variants write into caller-owned storage and keep their scratch in a
-// WritheWorkspace: once the workspace has seen the largest chain sizes they do not allocate.
+// WritheWorkspace: once the workspace has seen the largest chain sizes they do not allocate
+// (serial path). A workspace given ParallelSettings (topocoords/parallel.hpp) splits large
+// matrices into tasks; the results are bit-identical to the serial ones.
 #pragma once
 
 #include <Eigen/Core>
@@ -39,6 +42,7 @@
 #include "topocoords/detail/writhe_kernel.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
+#include "topocoords/parallel.hpp"
 
 namespace topocoords {
 
@@ -47,7 +51,8 @@ template <class Scalar>
 using WritheMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
 
 /// Reusable scratch for writhe_matrix_into / self_writhe_matrix_into (and the functions built on
-/// them). Not thread-safe: one workspace per thread.
+/// them). Not thread-safe: one workspace per thread (a workspace with ParallelSettings runs its
+/// own tasks and keeps their scratch).
 template <class Scalar>
 class WritheWorkspace {
  public:
@@ -55,14 +60,32 @@ class WritheWorkspace {
   /// (its "risky" lanes); 0 for scalar types without a batched kernel.
   std::ptrdiff_t last_recomputed() const { return scratch_.last_recomputed; }
 
+  /// Number of entries of the last call that the batched kernel evaluated with its second
+  /// diagonal split (ill-conditioned for the first, well-conditioned for the second).
+  std::ptrdiff_t last_alternate() const { return scratch_.last_alternate; }
+
+  /// Number of entries of the last call that the batched kernel evaluated in double-double
+  /// (ill-conditioned for both splits in double: an endpoint near the other segment).
+  std::ptrdiff_t last_precise() const { return scratch_.last_precise; }
+
   /// Grows the scratch for chains of up to N1 and N2 points (optional: calls grow it as needed).
   void reserve(Eigen::Index N1, Eigen::Index N2) { scratch_.resize(N1, N2); }
+
+  /// Splits matrices of at least settings.min_pairs pairs into settings.threads tasks, run through
+  /// settings.parallel_for (default: std::thread). Results are bit-identical to the serial ones.
+  /// The default is ParallelSettings::serial(). With the std::thread default, every parallel call
+  /// starts threads (and allocates); a job-system hook need not.
+  void set_parallel(const ParallelSettings& settings) { parallel_ = settings; }
+
+  /// The current parallel settings.
+  const ParallelSettings& parallel() const { return parallel_; }
 
   /// The kernel's scratch (internal; used by jacobian.hpp).
   detail::WritheScratch<Scalar>& scratch() { return scratch_; }
 
  private:
   detail::WritheScratch<Scalar> scratch_;
+  ParallelSettings parallel_ = ParallelSettings::serial();
 };
 
 namespace detail {
@@ -96,18 +119,23 @@ inline S gli_of_columns(const Eigen::MatrixBase<D1>& P1, Eigen::Index i,
 
 template <class S, class D1, class D2, class Out>
 inline void writhe_matrix_impl(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
-                               Out& out, WritheScratch<S>& ws) {
+                               Out& out, WritheScratch<S>& ws, const ParallelSettings& par) {
   const Eigen::Index n1 = P1.cols() - 1, n2 = P2.cols() - 1;
+  static_cast<void>(par);
   if (n1 <= 0 || n2 <= 0) {
     ws.last_recomputed = 0;
+    ws.last_alternate = 0;
+  ws.last_precise = 0;
     return;
   }
   if constexpr (is_fast_writhe_scalar<S>::value) {
     batched_writhe<S>(
         P1, P2, false, out.data(), out.outerStride(), ws,
-        [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P1, i, P2, j); });
+        [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P1, i, P2, j); }, par);
   } else {
     ws.last_recomputed = 0;
+    ws.last_alternate = 0;
+  ws.last_precise = 0;
     for (Eigen::Index j = 0; j < n2; ++j) {
       for (Eigen::Index i = 0; i < n1; ++i) {
         out(i, j) = gli_of_columns<S>(P1, i, P2, j);
@@ -117,16 +145,20 @@ inline void writhe_matrix_impl(const Eigen::MatrixBase<D1>& P1, const Eigen::Mat
 }
 
 template <class S, class D, class Out>
-inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, WritheScratch<S>& ws) {
+inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, WritheScratch<S>& ws,
+                                    const ParallelSettings& par) {
   const Eigen::Index n = P.cols() - 1;
   ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
+  static_cast<void>(par);
   if (n <= 0) {
     return;
   }
   if constexpr (is_fast_writhe_scalar<S>::value) {
     batched_writhe<S>(
         P, P, true, out.data(), out.outerStride(), ws,
-        [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P, i, P, j); });
+        [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P, i, P, j); }, par);
   } else {
     for (Eigen::Index j = 2; j < n; ++j) {
       for (Eigen::Index i = 0; i + 1 < j; ++i) {
@@ -180,7 +212,7 @@ inline void writhe_matrix_into(const Eigen::MatrixBase<D1>& P1, const Eigen::Mat
   if (!shape_ok) {
     return;
   }
-  detail::writhe_matrix_impl<S>(P1, P2, out, ws.scratch());
+  detail::writhe_matrix_impl<S>(P1, P2, out, ws.scratch(), ws.parallel());
 }
 
 /// Writhe matrix of P1 (3 x N1) against P2 (3 x N2): (N1 - 1) x (N2 - 1),
@@ -196,7 +228,7 @@ inline WritheMatrix<typename D1::Scalar> writhe_matrix(const Eigen::MatrixBase<D
   }
   WritheMatrix<S> T(P1.cols() - 1, P2.cols() - 1);
   detail::WritheScratch<S> ws;
-  detail::writhe_matrix_impl<S>(P1, P2, T, ws);
+  detail::writhe_matrix_impl<S>(P1, P2, T, ws, ParallelSettings::serial());
   return T;
 }
 
@@ -215,7 +247,7 @@ inline void self_writhe_matrix_into(const Eigen::MatrixBase<D>& P,
   if (!shape_ok) {
     return;
   }
-  detail::self_writhe_matrix_impl<S>(P, out, ws.scratch());
+  detail::self_writhe_matrix_impl<S>(P, out, ws.scratch(), ws.parallel());
 }
 
 /// Self-writhe matrix of P (3 x N): (N - 1) x (N - 1), symmetric, T(i, j) = segment_gli of
@@ -231,7 +263,7 @@ inline WritheMatrix<typename D::Scalar> self_writhe_matrix(const Eigen::MatrixBa
   }
   WritheMatrix<S> T(P.cols() - 1, P.cols() - 1);
   detail::WritheScratch<S> ws;
-  detail::self_writhe_matrix_impl<S>(P, T, ws);
+  detail::self_writhe_matrix_impl<S>(P, T, ws, ParallelSettings::serial());
   return T;
 }
 

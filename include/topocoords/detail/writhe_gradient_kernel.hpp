@@ -11,7 +11,7 @@
 // one segment of chain 1, the vertical edges (p_k - c, p_k - d) to one point of chain 1 and one
 // segment of chain 2. So the edge vectors are computed once per point and column and shared by
 // the two pairs that use them; per pair only the four sums, four scalings and the assembly
-// remain (no division, no square root), branch-free and auto-vectorised.
+// remain (no division, no square root), branch-free and explicitly vectorised (detail/simd.hpp).
 //
 // An edge whose corners are nearly antiparallel (|X_k||X_{k+1}| + X_k . X_{k+1} below 1/64 of
 // |X_k||X_{k+1}|, i.e. the origin close to that edge: an endpoint of one segment close to the
@@ -31,215 +31,247 @@
 namespace topocoords {
 namespace detail {
 
-/// Edge vectors of consecutive corners e_k = (p_k - q), k < cnt: for k < cnt - 1,
-/// (e_k x e_{k+1}) / (|e_k||e_{k+1}| + e_k . e_{k+1}) into (cx, cy, cz), ok = 1 when
-/// well-conditioned; and w_k = wscale / |e_k| for k < cnt.
+/// Edge terms of one side's corners e_k = p_k - q (k < cnt, whole vectors): for the edge
+/// (e_k, e_{k+1}), (e_k x e_{k+1}) / (|e_k||e_{k+1}| + e_k . e_{k+1}) and its flag (1 when
+/// well-conditioned, else 0); and w_k = wscale / |e_k|. Reads and writes the side's arrays.
 template <class T>
-inline void horizontal_edge_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT ex,
-                                 const T* TOPOCOORDS_RESTRICT ey, const T* TOPOCOORDS_RESTRICT ez,
-                                 const T* TOPOCOORDS_RESTRICT nrm, const T* TOPOCOORDS_RESTRICT hor,
-                                 T wscale, T* TOPOCOORDS_RESTRICT cx, T* TOPOCOORDS_RESTRICT cy,
-                                 T* TOPOCOORDS_RESTRICT cz, T* TOPOCOORDS_RESTRICT ok,
-                                 T* TOPOCOORDS_RESTRICT w) {
-  constexpr T k_edge = T(1) / T(64);
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k + 1 < cnt; ++k) {
-    const T nn = nrm[k] * nrm[k + 1];
-    const T den = nn + hor[k];
-    const bool good = den > k_edge * nn;
-    const T inv = T(1) / (good ? den : T(1));
-    cx[k] = (ey[k] * ez[k + 1] - ez[k] * ey[k + 1]) * inv;
-    cy[k] = (ez[k] * ex[k + 1] - ex[k] * ez[k + 1]) * inv;
-    cz[k] = (ex[k] * ey[k + 1] - ey[k] * ex[k + 1]) * inv;
-    ok[k] = good ? T(1) : T(0);
-  }
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k < cnt; ++k) {
-    const T n = nrm[k];
-    w[k] = wscale / (n > T(0) ? n : T(1));
+inline void horizontal_edge_pass(std::ptrdiff_t cnt, T* TOPOCOORDS_RESTRICT side, T wscale) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t W = O::width, S = L::stride;
+  const V k_edge = O::set1(T(1) / T(64));
+  const V one = O::set1(T(1)), zero = O::set1(T(0)), ws = O::set1(wscale);
+  for (std::ptrdiff_t k = 0; k < cnt; k += W) {
+    const T* e = side + k;
+    const V x0 = O::load(e + L::ex * S), y0 = O::load(e + L::ey * S), z0 = O::load(e + L::ez * S);
+    const V x1 = O::load(e + L::ex * S + 1), y1 = O::load(e + L::ey * S + 1);
+    const V z1 = O::load(e + L::ez * S + 1);
+    const V n0 = O::load(e + L::nrm * S);
+    const V nn = O::mul(n0, O::load(e + L::nrm * S + 1));
+    const V den = O::add(nn, O::load(e + L::hor * S));
+    const auto good = O::gt(den, O::mul(k_edge, nn));
+    const V inv = O::div(one, O::select(good, den, one));
+    T* out = side + k;
+    O::store(out + L::chx * S, O::mul(O::fmsub(y0, z1, O::mul(z0, y1)), inv));
+    O::store(out + L::chy * S, O::mul(O::fmsub(z0, x1, O::mul(x0, z1)), inv));
+    O::store(out + L::chz * S, O::mul(O::fmsub(x0, y1, O::mul(y0, x1)), inv));
+    O::store(out + L::hok * S, O::select(good, one, zero));
+    O::store(out + L::wgt * S, O::div(ws, O::select(O::gt(n0, zero), n0, one)));
   }
 }
 
-/// Vertical edges (a_k, b_k) = (p_k - c, p_k - d): (a x b) / (|a||b| + a . b), ok flags.
+/// Vertical edges (a_k, b_k) = (p_k - c, p_k - d) of sides c and d: (a x b) / (|a||b| + a . b)
+/// and the flags, into the shared arrays.
 template <class T>
-inline void vertical_edge_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT ax,
-                               const T* TOPOCOORDS_RESTRICT ay, const T* TOPOCOORDS_RESTRICT az,
-                               const T* TOPOCOORDS_RESTRICT bx, const T* TOPOCOORDS_RESTRICT by,
-                               const T* TOPOCOORDS_RESTRICT bz, const T* TOPOCOORDS_RESTRICT na,
-                               const T* TOPOCOORDS_RESTRICT nb, T* TOPOCOORDS_RESTRICT cx,
-                               T* TOPOCOORDS_RESTRICT cy, T* TOPOCOORDS_RESTRICT cz,
-                               T* TOPOCOORDS_RESTRICT ok) {
-  constexpr T k_edge = T(1) / T(64);
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k < cnt; ++k) {
-    const T nn = na[k] * nb[k];
-    const T den = nn + (ax[k] * bx[k] + ay[k] * by[k] + az[k] * bz[k]);
-    const bool good = den > k_edge * nn;
-    const T inv = T(1) / (good ? den : T(1));
-    cx[k] = (ay[k] * bz[k] - az[k] * by[k]) * inv;
-    cy[k] = (az[k] * bx[k] - ax[k] * bz[k]) * inv;
-    cz[k] = (ax[k] * by[k] - ay[k] * bx[k]) * inv;
-    ok[k] = good ? T(1) : T(0);
+inline void vertical_edge_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT c,
+                               const T* TOPOCOORDS_RESTRICT d, T* TOPOCOORDS_RESTRICT sh) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t W = O::width, S = L::stride;
+  const V k_edge = O::set1(T(1) / T(64));
+  const V one = O::set1(T(1)), zero = O::set1(T(0));
+  for (std::ptrdiff_t k = 0; k < cnt; k += W) {
+    const V x0 = O::load(c + L::ex * S + k), y0 = O::load(c + L::ey * S + k);
+    const V z0 = O::load(c + L::ez * S + k);
+    const V x1 = O::load(d + L::ex * S + k), y1 = O::load(d + L::ey * S + k);
+    const V z1 = O::load(d + L::ez * S + k);
+    const V nn = O::mul(O::load(c + L::nrm * S + k), O::load(d + L::nrm * S + k));
+    const V den = O::add(nn, O::load(sh + L::ver * S + k));
+    const auto good = O::gt(den, O::mul(k_edge, nn));
+    const V inv = O::div(one, O::select(good, den, one));
+    O::store(sh + L::cvx * S + k, O::mul(O::fmsub(y0, z1, O::mul(z0, y1)), inv));
+    O::store(sh + L::cvy * S + k, O::mul(O::fmsub(z0, x1, O::mul(x0, z1)), inv));
+    O::store(sh + L::cvz * S + k, O::mul(O::fmsub(x0, y1, O::mul(y0, x1)), inv));
+    O::store(sh + L::vok * S + k, O::select(good, one, zero));
   }
+}
+
+/// Gradients of lanes i .. i + W - 1 into g[0..11] (values), returns the risky mask.
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE typename O::M gradient_lanes(const T* TOPOCOORDS_RESTRICT c,
+                                                   const T* TOPOCOORDS_RESTRICT d,
+                                                   const T* TOPOCOORDS_RESTRICT sh,
+                                                   std::ptrdiff_t i, typename O::V* g) {
+  using V = typename O::V;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t S = L::stride;
+  const T* c0 = c + i;
+  const T* d0 = d + i;
+  const T* s0 = sh + i;
+  // Edge vectors in loop order: e0 = X00->X10 (horizontal at c), e1 = X10->X11 (vertical at
+  // point i+1), e2 = X11->X01 (horizontal at d, reversed), e3 = X01->X00 (vertical at i,
+  // reversed).
+  const V e0x = O::load(c0 + L::chx * S), e0y = O::load(c0 + L::chy * S);
+  const V e0z = O::load(c0 + L::chz * S);
+  const V e1x = O::load(s0 + L::cvx * S + 1), e1y = O::load(s0 + L::cvy * S + 1);
+  const V e1z = O::load(s0 + L::cvz * S + 1);
+  const V f2x = O::load(d0 + L::chx * S), f2y = O::load(d0 + L::chy * S);  // -e2
+  const V f2z = O::load(d0 + L::chz * S);
+  const V f3x = O::load(s0 + L::cvx * S), f3y = O::load(s0 + L::cvy * S);  // -e3
+  const V f3z = O::load(s0 + L::cvz * S);
+  // dT/dr_k = w_k (e_{k-1} + e_k), w_k = -scale / (4 pi |X_k|) with the sign of r_k = -X_k.
+  const V wa = O::load(c0 + L::wgt * S), wb = O::load(c0 + L::wgt * S + 1);
+  const V wc = O::load(d0 + L::wgt * S + 1), wd = O::load(d0 + L::wgt * S);
+  const V r0x = O::mul(wa, O::sub(e0x, f3x)), r0y = O::mul(wa, O::sub(e0y, f3y)),
+          r0z = O::mul(wa, O::sub(e0z, f3z));
+  const V r1x = O::mul(wb, O::add(e0x, e1x)), r1y = O::mul(wb, O::add(e0y, e1y)),
+          r1z = O::mul(wb, O::add(e0z, e1z));
+  const V r2x = O::mul(wc, O::sub(e1x, f2x)), r2y = O::mul(wc, O::sub(e1y, f2y)),
+          r2z = O::mul(wc, O::sub(e1z, f2z));
+  const V r3x = O::mul(wd, O::add(f2x, f3x)), r3y = O::mul(wd, O::add(f2y, f3y)),
+          r3z = O::mul(wd, O::add(f2z, f3z));
+  // r0 = c - a, r1 = c - b, r2 = d - b, r3 = d - a; r3 above is -wd (e2 + e3).
+  g[0] = O::neg(O::sub(r0x, r3x));
+  g[1] = O::neg(O::sub(r0y, r3y));
+  g[2] = O::neg(O::sub(r0z, r3z));
+  g[3] = O::neg(O::add(r1x, r2x));
+  g[4] = O::neg(O::add(r1y, r2y));
+  g[5] = O::neg(O::add(r1z, r2z));
+  g[6] = O::add(r0x, r1x);
+  g[7] = O::add(r0y, r1y);
+  g[8] = O::add(r0z, r1z);
+  g[9] = O::sub(r2x, r3x);
+  g[10] = O::sub(r2y, r3y);
+  g[11] = O::sub(r2z, r3z);
+  const V good = O::min(O::min(O::load(c0 + L::hok * S), O::load(d0 + L::hok * S)),
+                        O::min(O::load(s0 + L::vok * S), O::load(s0 + L::vok * S + 1)));
+  return O::lt(good, O::set1(T(0.5)));
 }
 
 /// One column of gradients: rows i < ni. g[q] points at column q (0..11) of the gradient block
-/// for this column's first row. Returns the number of risky rows (flag[i] = 1).
+/// for this column's first row. Collects the risky vectors; returns their count.
 template <class T>
-inline T gradient_column_kernel(std::ptrdiff_t ni, const T* TOPOCOORDS_RESTRICT h0x,
-                                const T* TOPOCOORDS_RESTRICT h0y, const T* TOPOCOORDS_RESTRICT h0z,
-                                const T* TOPOCOORDS_RESTRICT h0ok, const T* TOPOCOORDS_RESTRICT h1x,
-                                const T* TOPOCOORDS_RESTRICT h1y, const T* TOPOCOORDS_RESTRICT h1z,
-                                const T* TOPOCOORDS_RESTRICT h1ok, const T* TOPOCOORDS_RESTRICT vx,
-                                const T* TOPOCOORDS_RESTRICT vy, const T* TOPOCOORDS_RESTRICT vz,
-                                const T* TOPOCOORDS_RESTRICT vok, const T* TOPOCOORDS_RESTRICT w0,
-                                const T* TOPOCOORDS_RESTRICT w1, T* const* g,
-                                T* TOPOCOORDS_RESTRICT flag) {
-  T* TOPOCOORDS_RESTRICT g0 = g[0];
-  T* TOPOCOORDS_RESTRICT g1 = g[1];
-  T* TOPOCOORDS_RESTRICT g2 = g[2];
-  T* TOPOCOORDS_RESTRICT g3 = g[3];
-  T* TOPOCOORDS_RESTRICT g4 = g[4];
-  T* TOPOCOORDS_RESTRICT g5 = g[5];
-  T* TOPOCOORDS_RESTRICT g6 = g[6];
-  T* TOPOCOORDS_RESTRICT g7 = g[7];
-  T* TOPOCOORDS_RESTRICT g8 = g[8];
-  T* TOPOCOORDS_RESTRICT g9 = g[9];
-  T* TOPOCOORDS_RESTRICT g10 = g[10];
-  T* TOPOCOORDS_RESTRICT g11 = g[11];
-  T count = T(0);
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t i = 0; i < ni; ++i) {
-    // Edge vectors in loop order: e0 = X00->X10 (horizontal at c), e1 = X10->X11 (vertical at
-    // point i+1), e2 = X11->X01 (horizontal at d, reversed), e3 = X01->X00 (vertical at i,
-    // reversed).
-    const T e0x = h0x[i], e0y = h0y[i], e0z = h0z[i];
-    const T e1x = vx[i + 1], e1y = vy[i + 1], e1z = vz[i + 1];
-    const T e2x = -h1x[i], e2y = -h1y[i], e2z = -h1z[i];
-    const T e3x = -vx[i], e3y = -vy[i], e3z = -vz[i];
-    // dT/dX_k = -(e_{k-1} + e_k) w'_k, written with w_k = -scale / (4 pi |X_k|) and the sign of
-    // r_k = -X_k folded in: dT/dr_k = w_k (e_{k-1} + e_k).
-    const T wa = w0[i], wb = w0[i + 1], wc = w1[i + 1], wd = w1[i];
-    const T r0x = wa * (e3x + e0x), r0y = wa * (e3y + e0y), r0z = wa * (e3z + e0z);
-    const T r1x = wb * (e0x + e1x), r1y = wb * (e0y + e1y), r1z = wb * (e0z + e1z);
-    const T r2x = wc * (e1x + e2x), r2y = wc * (e1y + e2y), r2z = wc * (e1z + e2z);
-    const T r3x = wd * (e2x + e3x), r3y = wd * (e2y + e3y), r3z = wd * (e2z + e3z);
-    // r0 = c - a, r1 = c - b, r2 = d - b, r3 = d - a.
-    g0[i] = -(r0x + r3x);
-    g1[i] = -(r0y + r3y);
-    g2[i] = -(r0z + r3z);
-    g3[i] = -(r1x + r2x);
-    g4[i] = -(r1y + r2y);
-    g5[i] = -(r1z + r2z);
-    g6[i] = r0x + r1x;
-    g7[i] = r0y + r1y;
-    g8[i] = r0z + r1z;
-    g9[i] = r2x + r3x;
-    g10[i] = r2y + r3y;
-    g11[i] = r2z + r3z;
-    const T good = h0ok[i] * h1ok[i] * vok[i] * vok[i + 1];
-    flag[i] = T(1) - good;
-    count += T(1) - good;
+inline std::ptrdiff_t gradient_column_kernel(std::ptrdiff_t ni, const T* TOPOCOORDS_RESTRICT c,
+                                             const T* TOPOCOORDS_RESTRICT d,
+                                             const T* TOPOCOORDS_RESTRICT sh, T* const* g,
+                                             std::int32_t* TOPOCOORDS_RESTRICT chunks,
+                                             std::uint32_t* TOPOCOORDS_RESTRICT chunk_bits) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  constexpr std::ptrdiff_t W = O::width;
+  T* const g0 = g[0];
+  const std::ptrdiff_t ldg = g[1] - g[0];  // the 12 columns are equally spaced
+  std::ptrdiff_t nr = 0;
+  for (std::ptrdiff_t i = 0; i < ni; i += W) {
+    V v[12];
+    unsigned bits = O::bits(gradient_lanes<O, T>(c, d, sh, i, v));
+    if (i + W <= ni) {
+      for (int q = 0; q < 12; ++q) {
+        O::store(g0 + q * ldg + i, v[q]);
+      }
+    } else {
+      const int rem = static_cast<int>(ni - i);
+      for (int q = 0; q < 12; ++q) {
+        O::store_first(g0 + q * ldg + i, v[q], rem);
+      }
+      bits &= (1u << rem) - 1u;
+    }
+    if (bits != 0u) {
+      chunks[nr] = static_cast<std::int32_t>(i);
+      chunk_bits[nr] = bits;
+      ++nr;
+    }
   }
-  return count;
+  return nr;
 }
 
 /// Gradients of the writhe matrix of P1 (3 x N1) and P2 (3 x N2) into the column-major
 /// (n1*n2) x 12 block `G` (leading dimension ldg = n1*n2): row i + n1*j. With self = true
 /// (P2 is P1) only the rows of pairs i < j - 1 are written. accurate(i, j, out12) recomputes one
-/// row with segment_gli_gradient.
+/// row with segment_gli_gradient. par as for batched_writhe.
 template <class T, class D1, class D2, class Accurate>
 inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
                                      const Eigen::MatrixBase<D2>& P2, bool self, T* G,
                                      std::ptrdiff_t ldg, WritheScratch<T>& ws,
-                                     const Accurate& accurate) {
+                                     const Accurate& accurate, const ParallelSettings& par) {
   const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
   const std::ptrdiff_t n1 = N1 - 1, n2 = N2 - 1;
   ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
   if (n1 <= 0 || n2 <= 0) {
     return;
   }
-  const T scale = prepare_points<T>(P1, P2, self, ws);
-  ws.resize_gradient(N1);
+  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+  const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
+  const std::ptrdiff_t tasks = task_count(par, pairs, n2);
+  ws.resize_tasks(tasks);
   // w = -(1 / (4 pi)) * scale / |X|: gradients in the caller's units.
-  const T wscale = T(-0.0795774715459476678844418816862571810L) * scale;
-  const T* px = ws.px.data();
-  const T* py = ws.py.data();
-  const T* pz = ws.pz.data();
-  const T* qx = ws.qx.data();
-  const T* qy = ws.qy.data();
-  const T* qz = ws.qz.data();
-  const bool any_bad1 =
-      std::any_of(ws.bad1.begin(), ws.bad1.begin() + N1, [](unsigned char b) { return b != 0; });
-  auto row_bad = [&](std::ptrdiff_t i) {
-    return any_bad1 && (ws.bad1[static_cast<std::size_t>(i)] != 0 ||
-                        ws.bad1[static_cast<std::size_t>(i + 1)] != 0);
-  };
-  std::ptrdiff_t recomputed = 0;
-  T buf[12];
+  const T wscale = T(-0.0795774715459476678844418816862571810L) * pc.scale;
   constexpr std::ptrdiff_t B = WritheKernelTraits<T>::block;
-  for (std::ptrdiff_t i0 = 0; i0 < n1; i0 += B) {
-    const std::ptrdiff_t i1 = std::min(n1, i0 + B);
-    const std::ptrdiff_t cnt = i1 - i0 + 1;
-    const std::ptrdiff_t j0 = self ? i0 + 2 : 0;
-    if (j0 >= n2) {
-      break;
-    }
-    int cur = 0;
-    corner_pass(cnt, px + i0, py + i0, pz + i0, qx[j0], qy[j0], qz[j0], ws.ex[cur].data(),
-                ws.ey[cur].data(), ws.ez[cur].data(), ws.nrm[cur].data(), ws.hor[cur].data());
-    horizontal_edge_pass(cnt, ws.ex[cur].data(), ws.ey[cur].data(), ws.ez[cur].data(),
-                         ws.nrm[cur].data(), ws.hor[cur].data(), wscale, ws.chx[cur].data(),
-                         ws.chy[cur].data(), ws.chz[cur].data(), ws.hok[cur].data(),
-                         ws.wgt[cur].data());
-    for (std::ptrdiff_t j = j0; j < n2; ++j) {
-      const int nxt = 1 - cur;
-      corner_pass(cnt, px + i0, py + i0, pz + i0, qx[j + 1], qy[j + 1], qz[j + 1],
-                  ws.ex[nxt].data(), ws.ey[nxt].data(), ws.ez[nxt].data(), ws.nrm[nxt].data(),
-                  ws.hor[nxt].data());
-      horizontal_edge_pass(cnt, ws.ex[nxt].data(), ws.ey[nxt].data(), ws.ez[nxt].data(),
-                           ws.nrm[nxt].data(), ws.hor[nxt].data(), wscale, ws.chx[nxt].data(),
-                           ws.chy[nxt].data(), ws.chz[nxt].data(), ws.hok[nxt].data(),
-                           ws.wgt[nxt].data());
-      vertical_edge_pass(cnt, ws.ex[cur].data(), ws.ey[cur].data(), ws.ez[cur].data(),
-                         ws.ex[nxt].data(), ws.ey[nxt].data(), ws.ez[nxt].data(),
-                         ws.nrm[cur].data(), ws.nrm[nxt].data(), ws.cvx.data(), ws.cvy.data(),
-                         ws.cvz.data(), ws.vok.data());
-      const std::ptrdiff_t ni = (self ? std::min(i1, j - 1) : i1) - i0;
-      const std::ptrdiff_t row0 = i0 + n1 * j;
-      T* g[12];
-      for (int q = 0; q < 12; ++q) {
-        g[q] = G + q * ldg + row0;
+  auto run = [&](std::ptrdiff_t t) {
+    WritheColumnScratch<T>& cs = ws.tasks[static_cast<std::size_t>(t)];
+    cs.recomputed = 0;
+    cs.alternate = 0;
+    T* sh = cs.shared();
+    T buf[12];
+    const std::ptrdiff_t jb = task_column(t, tasks, n2, self);
+    const std::ptrdiff_t je = task_column(t + 1, tasks, n2, self);
+    for (std::ptrdiff_t i0 = 0; i0 < n1; i0 += B) {
+      const std::ptrdiff_t i1 = std::min(n1, i0 + B);
+      const std::ptrdiff_t cnt = i1 - i0 + 1;
+      const std::ptrdiff_t j0 = std::max(jb, self ? i0 + 2 : std::ptrdiff_t(0));
+      if (j0 >= je) {
+        continue;
       }
-      const T risky = gradient_column_kernel(
-          ni, ws.chx[cur].data(), ws.chy[cur].data(), ws.chz[cur].data(), ws.hok[cur].data(),
-          ws.chx[nxt].data(), ws.chy[nxt].data(), ws.chz[nxt].data(), ws.hok[nxt].data(),
-          ws.cvx.data(), ws.cvy.data(), ws.cvz.data(), ws.vok.data(), ws.wgt[cur].data(),
-          ws.wgt[nxt].data(), g, ws.flag.data());
-      const bool col_bad = ws.bad2[static_cast<std::size_t>(j)] != 0 ||
-                           ws.bad2[static_cast<std::size_t>(j + 1)] != 0;
-      for (std::ptrdiff_t i = 0; i < ni; ++i) {
-        const bool bad = col_bad || row_bad(i0 + i);
-        const bool redo = risky > T(0) && ws.flag[static_cast<std::size_t>(i)] != T(0);
-        if (!bad && !redo) {
-          continue;
+      int cur = 0;
+      corner_pass<T>(cnt, pc.px + i0, pc.py + i0, pc.pz + i0, pc.qx[j0], pc.qy[j0], pc.qz[j0],
+                     cs.side(cur), nullptr, sh);
+      horizontal_edge_pass<T>(cnt, cs.side(cur), wscale);
+      for (std::ptrdiff_t j = j0; j < je; ++j) {
+        const int nxt = 1 - cur;
+        T* c = cs.side(cur);
+        T* d = cs.side(nxt);
+        corner_pass<T>(cnt, pc.px + i0, pc.py + i0, pc.pz + i0, pc.qx[j + 1], pc.qy[j + 1],
+                       pc.qz[j + 1], d, c, sh);
+        horizontal_edge_pass<T>(cnt, d, wscale);
+        vertical_edge_pass<T>(cnt, c, d, sh);
+        const std::ptrdiff_t ni = (self ? std::min(i1, j - 1) : i1) - i0;
+        const std::ptrdiff_t row0 = i0 + n1 * j;
+        T* g[12];
+        for (int q = 0; q < 12; ++q) {
+          g[q] = G + q * ldg + row0;
         }
-        if (bad) {
-          for (int q = 0; q < 12; ++q) {
-            g[q][i] = std::numeric_limits<T>::quiet_NaN();
+        const std::ptrdiff_t nr = gradient_column_kernel<T>(ni, c, d, sh, g, cs.risky_chunk.data(),
+                                                            cs.risky_bits.data());
+        const bool col_bad = pc.col_bad(j);
+        if (col_bad || pc.any_bad1) {
+          for (std::ptrdiff_t i = 0; i < ni; ++i) {
+            if (col_bad || pc.row_bad(i0 + i)) {
+              for (int q = 0; q < 12; ++q) {
+                g[q][i] = std::numeric_limits<T>::quiet_NaN();
+              }
+            }
           }
-        } else {
-          accurate(i0 + i, j, buf);
-          for (int q = 0; q < 12; ++q) {
-            g[q][i] = buf[q];
-          }
-          ++recomputed;
         }
+        if (!col_bad) {
+          for (std::ptrdiff_t r = 0; r < nr; ++r) {
+            const std::ptrdiff_t base = cs.risky_chunk[static_cast<std::size_t>(r)];
+            unsigned bits = cs.risky_bits[static_cast<std::size_t>(r)];
+            while (bits != 0u) {
+              const std::ptrdiff_t i = base + simd::lowest_bit(bits);
+              bits &= bits - 1u;
+              if (pc.row_bad(i0 + i)) {
+                continue;
+              }
+              accurate(i0 + i, j, buf);
+              for (int q = 0; q < 12; ++q) {
+                g[q][i] = buf[q];
+              }
+              ++cs.recomputed;
+            }
+          }
+        }
+        cur = nxt;
       }
-      cur = nxt;
     }
+  };
+  run_tasks(par, tasks, run);
+  for (std::ptrdiff_t t = 0; t < tasks; ++t) {
+    ws.last_recomputed += ws.tasks[static_cast<std::size_t>(t)].recomputed;
   }
-  ws.last_recomputed = recomputed;
 }
 
 }  // namespace detail

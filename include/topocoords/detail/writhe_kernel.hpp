@@ -1,35 +1,25 @@
-// topocoords/detail/writhe_kernel.hpp — the batched (SIMD-friendly) writhe-matrix kernel for
-// float and double. Not part of the public API: use topocoords/writhe.hpp.
+// topocoords/detail/writhe_kernel.hpp — the batched writhe-matrix kernel for float and double,
+// explicitly vectorised with detail/simd.hpp. Not part of the public API: use
+// topocoords/writhe.hpp. docs/math.md ("The batched kernel") has the derivation and the
+// accuracy argument, docs/performance.md the measurements.
 //
-// Method (docs/performance-kernel.md has the measurements). For segment a->b of chain 1 and
-// c->d of chain 2, the set {g1(s) - g2(t)} is the parallelogram with corners (loop order)
-//   X00 = a - c,  X10 = b - c,  X11 = b - d,  X01 = a - d,
-// and T = Omega / (4 pi), Omega its signed solid angle seen from the origin (eq. (1); the sign
-// as in topocoords/gli.hpp). Split along the diagonal X00-X11 into the triangles
-// (X00, X10, X11) and (X00, X11, X01), each has the Van Oosterom–Strackee half angle
-// atan2(N, D_t) with the shared numerator N = X00 . ((b-a) x (d-c)) and
-//   D_t = |p||q||r| + (p.q)|r| + (p.r)|q| + (q.r)|p|   (triangle p, q, r),
-// so Omega / 2 = arg((D1 + iN)(D2 + iN)) = atan2(N (D1 + D2), D1 D2 - N^2): one atan2 per pair
-// (|Omega/2| < pi, no wrap). Every corner is a difference p_k - q_l of one point of each chain,
-// so the kernel works column by column of T (one segment c->d of chain 2, all segments of
-// chain 1 in the inner loop): the corner vectors, their norms and the dot products of corners
-// that share a point are computed once per point and reused by the two pairs that share them;
-// the corners of column j's d are column j+1's c. Per pair: one diagonal dot product, one cross
-// product, N, D1, D2, one atan2 (detail/simd_atan.hpp): branch-free, auto-vectorised.
-//
-// N is evaluated with the corner nearest to the origin (all four give N mathematically), so its
-// rounding error is eps |X_min| |b-a| |d-c| (relative accuracy for far pairs). The formula loses
-// accuracy when a triangle is ill-conditioned: |D_t + iN| small compared with its terms
-// M_t = |p||q||r| (plus N's error scale): the origin near the split diagonal, near an edge, a
-// corner that vanishes (shared endpoint), or a crossing whose N is below its rounding error.
-// Such lanes are flagged ("risky") and recomputed afterwards, in a scalar pass, with the accurate
-// scalar kernel (segment_gli); in chain matrices they are rare (docs/performance-kernel.md).
+// For segment a->b of chain 1 and c->d of chain 2 the corners of the parallelogram
+// {g1(s) - g2(t)} are (loop order) X00 = a - c, X10 = b - c, X11 = b - d, X01 = a - d, and
+// T = Omega / (4 pi). Split along the diagonal X00-X11 into two triangles with the shared
+// Van Oosterom–Strackee numerator N = X_min . ((b-a) x (d-c)) (X_min the shortest corner) and
+// denominators D1, D2, Omega / 2 = atan2(N (D1 + D2), D1 D2 - N^2): one atan2 per pair. Corners,
+// their norms and the dot products of corners that share a point are computed once per point
+// and column and shared by the pairs that use them. Lanes on which that split is
+// ill-conditioned ("risky") go to two fallback tiers: (2) the same formula split along the other
+// diagonal X10-X01, when that split passes the same test (the origin near one diagonal is far
+// from the other); (3) the accurate scalar kernel segment_gli (origin near an edge: an endpoint
+// close to the other segment, shared or vanishing corners, crossings decided by rounding).
 //
 // Coordinates are prescaled by one power of two (exact) so that the largest finite coordinate
-// of the two chains is in [1/2, 1): no product of lengths overflows or underflows for inputs
-// anywhere in the exponent range; pairs whose corner products are still tiny are flagged.
-// Points with a non-finite coordinate are replaced by 0 in the scaled copy and the entries of
-// their segments are set to NaN at the end, exactly as segment_gli gives for them.
+// is in [1/2, 1). Points with a non-finite coordinate are replaced by 0 in the scaled copy and
+// the entries of their segments are set to NaN at the end, exactly as segment_gli gives them.
+// Every entry is computed by the same vector arithmetic whatever its position (tails are padded
+// lanes, not a scalar loop), so results do not depend on sizes of blocks, tasks or threads.
 #pragma once
 
 #include <Eigen/Core>
@@ -37,31 +27,18 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <type_traits>
 #include <vector>
 
-#if defined(__SSE2__) || defined(__AVX__) || defined(__AVX512F__)
-#include <immintrin.h>
-#endif
-
-#include "topocoords/detail/simd_atan.hpp"
-#include "topocoords/detail/gli_kernel.hpp"  // prescale_factor, the 3-vector helpers
+#include "topocoords/detail/double_double.hpp"
+#include "topocoords/detail/gli_kernel.hpp"  // prescale_factor
 #include "topocoords/detail/numeric.hpp"
-
-#if defined(__clang__)
-#define TOPOCOORDS_VECTORIZE_LOOP _Pragma("clang loop vectorize(enable) interleave(enable)")
-#elif defined(__GNUC__)
-#define TOPOCOORDS_VECTORIZE_LOOP _Pragma("GCC ivdep")
-#else
-#define TOPOCOORDS_VECTORIZE_LOOP
-#endif
-
-#if defined(__GNUC__) || defined(__clang__)
-#define TOPOCOORDS_RESTRICT __restrict__
-#else
-#define TOPOCOORDS_RESTRICT
-#endif
+#include "topocoords/detail/parallel.hpp"
+#include "topocoords/detail/simd.hpp"
+#include "topocoords/detail/simd_atan.hpp"
 
 namespace topocoords {
 namespace detail {
@@ -70,12 +47,12 @@ template <class T>
 struct is_fast_writhe_scalar : std::integral_constant<bool, std::is_same<T, float>::value ||
                                                                 std::is_same<T, double>::value> {};
 
-/// Thresholds of the risky-lane test. A lane is recomputed with segment_gli when, for a triangle
-/// t, K^2 (N^2 + D_t^2) < (M_t + E_N)^2 (E_N = |X_min||b-a||d-c|, the scale of N's rounding
-/// error), when min(M1, M2) < tiny (a vanishing corner, or corner products near underflow), or
-/// when |N| < sign_eps (M1 + M2 + E_N) while a triangle contains the origin's projection
-/// (D_t < 0: a crossing whose side is decided by rounding). K = 16 keeps the fast path's error
-/// below 1e-15 absolute in double (measured: docs/performance-kernel.md).
+/// Thresholds of the risky-lane test. A split is ill-conditioned for a lane when, for one of its
+/// triangles t, K^2 (N^2 + D_t^2) < (M_t + E_N)^2 (M_t = product of the triangle's corner norms,
+/// E_N = |X_min||b-a||d-c| the scale of N's rounding error), when min(M1, M2) < tiny (a vanishing
+/// corner, or corner products near underflow), or when |N| < sign_eps (M1 + M2 + 2 E_N) while a
+/// triangle contains the origin's projection (D_t < 0: a crossing whose side is decided by
+/// rounding). K = 16 keeps the error of an accepted lane below 1e-15 absolute in double.
 template <class T>
 struct WritheKernelTraits;
 template <>
@@ -83,7 +60,10 @@ struct WritheKernelTraits<double> {
   static constexpr double k2 = 256.0;       // K^2, K = 16
   static constexpr double tiny = 0x1p-300;  // scaled coordinates are < 1
   static constexpr double sign_eps = 64.0 * std::numeric_limits<double>::epsilon();
-  static constexpr std::ptrdiff_t block = 256;  // rows per block: ~40 KB of per-column arrays
+  static constexpr std::ptrdiff_t block = 256;  // rows per block: ~30 KB of per-column arrays
+  // The precise tier (double-double): K = 2^45, sign test at 2^-96.
+  static constexpr double precise_k2 = 0x1p90;
+  static constexpr double precise_sign_eps = 0x1p-96;
 };
 template <>
 struct WritheKernelTraits<float> {
@@ -91,12 +71,72 @@ struct WritheKernelTraits<float> {
   static constexpr float tiny = 0x1p-40f;
   static constexpr float sign_eps = 64.0f * std::numeric_limits<float>::epsilon();
   static constexpr std::ptrdiff_t block = 512;
+  static constexpr float precise_k2 = 0x1p40f;  // float-float: K = 2^20
+  static constexpr float precise_sign_eps = 0x1p-44f;
 };
 
-/// Scratch storage of the batched kernel (grown, never shrunk: no allocation once warm).
+template <class T>
+using AlignedVector = std::vector<T, Eigen::aligned_allocator<T>>;
+
+/// The SIMD operations of the kernels for T (width 1 for scalar types without a batched kernel).
+template <class T>
+using KernelOps = typename std::conditional<is_fast_writhe_scalar<T>::value,
+                                            typename simd::NativeOps<T>::type, simd::Ops1<T>>::type;
+
+/// Layout of the per-task arrays of one row block and one column: every array has the fixed
+/// stride block + 2 W (so that the kernels address all of them from three base pointers with
+/// constant offsets). Two "sides" (the corners at the column's points c and d; they swap roles
+/// from one column to the next) and the arrays shared by both.
+template <class T>
+struct ColumnLayout {
+  static constexpr std::ptrdiff_t width = KernelOps<T>::width;
+  static constexpr std::ptrdiff_t stride = WritheKernelTraits<T>::block + 2 * width;
+  // Per side: corners p_k - q, their norms, (p_k - q).(p_{k+1} - q); for the gradient kernel the
+  // horizontal edge vectors, their well-conditioned flags (1 / 0) and -scale / (4 pi |p_k - q|).
+  enum Side : int { ex, ey, ez, nrm, hor, chx, chy, chz, hok, wgt, side_arrays };
+  // Shared: (p_k - c).(p_k - d); chain 1's segment vectors and lengths for the block's rows; for
+  // the gradient kernel the vertical edge vectors and their flags.
+  enum Shared : int { ver, ux, uy, uz, un, cvx, cvy, cvz, vok, shared_arrays };
+  static constexpr std::ptrdiff_t side_size = side_arrays * stride;
+  static constexpr std::ptrdiff_t size = (2 * side_arrays + shared_arrays) * stride;
+  static constexpr std::ptrdiff_t chunks = stride / width + 1;  // vectors per column, bound
+};
+
+/// Per-task scratch: the column arrays (ColumnLayout) and the risky vectors of the current
+/// column. Grown once, never shrunk.
+template <class T>
+struct WritheColumnScratch {
+  AlignedVector<T> buf;                   // ColumnLayout<T>::size, zero-filled
+  std::vector<std::int32_t> risky_chunk;  // first row of each vector with risky lanes
+  std::vector<std::uint32_t> risky_bits;  // and its lane mask
+  std::ptrdiff_t recomputed = 0;          // lanes sent to the accurate scalar kernel
+  std::ptrdiff_t alternate = 0;           // lanes evaluated with the other diagonal
+  std::ptrdiff_t precise = 0;             // lanes evaluated in double-double
+  // Lanes waiting for the precise tier: the four points (scaled) of each, where the result goes
+  // and its (row, column) for the accurate fallback.
+  static constexpr int width = static_cast<int>(KernelOps<T>::width);
+  T stage[12][width];
+  T* stage_out[width];
+  std::ptrdiff_t stage_row[width], stage_col[width];
+  int staged = 0;
+
+  void resize() {
+    using L = ColumnLayout<T>;
+    if (static_cast<std::ptrdiff_t>(buf.size()) < L::size) {
+      buf.assign(static_cast<std::size_t>(L::size), T(0));  // padding lanes read finite values
+      risky_chunk.resize(static_cast<std::size_t>(L::chunks));
+      risky_bits.resize(static_cast<std::size_t>(L::chunks));
+    }
+  }
+  T* side(int s) { return buf.data() + s * ColumnLayout<T>::side_size; }
+  T* shared() { return buf.data() + 2 * ColumnLayout<T>::side_size; }
+};
+
+/// Scratch storage of the batched kernels (grown, never shrunk: no allocation once warm).
 /// Instantiated for every scalar type (the workspace type is generic), used for float/double.
 template <class T>
 struct WritheScratch {
+  static constexpr std::ptrdiff_t width = KernelOps<T>::width;
   static constexpr std::ptrdiff_t block_size() {
     if constexpr (is_fast_writhe_scalar<T>::value) {
       return WritheKernelTraits<T>::block;
@@ -104,352 +144,618 @@ struct WritheScratch {
       return 1;
     }
   }
-  std::vector<T> px, py, pz;           // chain 1 (inner) points, scaled, N1
-  std::vector<T> qx, qy, qz;           // chain 2 (outer) points, scaled, N2
-  std::vector<T> ux, uy, uz, un;       // chain 1 segment vectors and lengths, n1
-  std::vector<T> ex[2], ey[2], ez[2];  // corners p_k - c and p_k - d, N1
-  std::vector<T> nrm[2];               // their norms, N1
-  std::vector<T> hor[2];               // (p_k - c).(p_{k+1} - c) and the same for d, n1
-  std::vector<T> ver;                  // (p_k - c).(p_k - d), N1
-  std::vector<T> flag;                 // risky lanes of the current column, n1
-  // Gradient kernel only (detail/writhe_gradient_kernel.hpp), per row block:
-  std::vector<T> chx[2], chy[2], chz[2];  // edge vectors of the horizontal edges (at c and d)
-  std::vector<T> hok[2];                  // 1 where that edge is well-conditioned, else 0
-  std::vector<T> cvx, cvy, cvz, vok;      // the same for the vertical edges (p_k - c, p_k - d)
-  std::vector<T> wgt[2];                  // -scale / (4 pi |p_k - q|)
+  AlignedVector<T> px, py, pz;      // chain 1 (rows) points, scaled, padded
+  AlignedVector<T> qx, qy, qz;      // chain 2 (columns) points, scaled
+  AlignedVector<T> ux, uy, uz, un;  // chain 1 segment vectors and lengths, padded
   std::vector<unsigned char> bad1, bad2;  // points with a non-finite coordinate
+  std::vector<WritheColumnScratch<T>> tasks;  // per-task column arrays; [0] is the serial one
+  std::ptrdiff_t points1 = 0, points2 = 0;    // capacity in points of chain 1 / chain 2
   std::ptrdiff_t last_recomputed = 0;  // entries recomputed by the scalar kernel in the last call
+  std::ptrdiff_t last_alternate = 0;   // entries evaluated with the other diagonal split
+  std::ptrdiff_t last_precise = 0;     // entries evaluated in double-double
 
   void resize(std::ptrdiff_t N1, std::ptrdiff_t N2) {
-    const auto n1 = static_cast<std::size_t>(N1);
-    const auto n2 = static_cast<std::size_t>(N2);
-    for (auto* v : {&px, &py, &pz, &ux, &uy, &uz, &un}) {
-      if (v->size() < n1) {
-        v->resize(n1);
+    if constexpr (is_fast_writhe_scalar<T>::value) {
+      if (N1 > points1 || N2 > points2 || tasks.empty()) {
+        grow_points(std::max(N1, points1), std::max(N2, points2));
       }
-    }
-    // Per-column arrays cover one row block (block + 1 points).
-    const std::size_t nb = std::min(n1, static_cast<std::size_t>(block_size() + 1));
-    for (auto* v : {&ex[0], &ey[0], &ez[0], &ex[1], &ey[1], &ez[1], &nrm[0], &nrm[1], &ver, &hor[0],
-                    &hor[1], &flag}) {
-      if (v->size() < nb) {
-        v->resize(nb);
-      }
-    }
-    for (auto* v : {&qx, &qy, &qz}) {
-      if (v->size() < n2) {
-        v->resize(n2);
-      }
-    }
-    if (bad1.size() < n1) {
-      bad1.resize(n1);
-    }
-    if (bad2.size() < n2) {
-      bad2.resize(n2);
+    } else {
+      static_cast<void>(N1);
+      static_cast<void>(N2);
     }
   }
 
-  void resize_gradient(std::ptrdiff_t N1) {
-    const std::size_t nb =
-        std::min(static_cast<std::size_t>(N1), static_cast<std::size_t>(block_size() + 1));
-    for (auto* v : {&chx[0], &chy[0], &chz[0], &chx[1], &chy[1], &chz[1], &hok[0], &hok[1], &cvx,
-                    &cvy, &cvz, &vok, &wgt[0], &wgt[1]}) {
-      if (v->size() < nb) {
-        v->resize(nb);
+  /// Makes sure tasks 0 .. n-1 have their column arrays.
+  void resize_tasks(std::ptrdiff_t n) {
+    if constexpr (is_fast_writhe_scalar<T>::value) {
+      if (static_cast<std::ptrdiff_t>(tasks.size()) < n) {
+        tasks.resize(static_cast<std::size_t>(n));
       }
+      for (std::ptrdiff_t t = 0; t < n; ++t) {
+        tasks[static_cast<std::size_t>(t)].resize();
+      }
+    } else {
+      static_cast<void>(n);
     }
+  }
+
+ private:
+  void grow_points(std::ptrdiff_t N1, std::ptrdiff_t N2) {
+    const auto n1 = static_cast<std::size_t>(N1 + 2 * width);
+    const auto n2 = static_cast<std::size_t>(N2 + 2 * width);
+    for (auto* v : {&px, &py, &pz, &ux, &uy, &uz, &un}) {
+      v->resize(n1, T(0));
+    }
+    for (auto* v : {&qx, &qy, &qz}) {
+      v->resize(n2, T(0));
+    }
+    bad1.resize(n1);
+    bad2.resize(n2);
+    points1 = N1;
+    points2 = N2;
+    resize_tasks(1);
   }
 };
 
-/// x[k] = sqrt(x[k]) for k < n, correctly rounded, vectorised. (std::sqrt loops are not
-/// vectorised unless -fno-math-errno; Eigen's AVX-512 packet sqrt is an approximation.)
-inline void sqrt_in_place(double* x, std::ptrdiff_t n) {
-  std::ptrdiff_t k = 0;
-#if defined(__AVX512F__)
-  for (; k + 8 <= n; k += 8) {
-    // The masked form: gcc 12's _mm512_sqrt_pd trips -Wmaybe-uninitialized (_mm512_undefined_pd).
-    const __m512d v = _mm512_loadu_pd(x + k);
-    _mm512_storeu_pd(x + k, _mm512_mask_sqrt_pd(v, static_cast<__mmask8>(0xFF), v));
+/// The power of two k with k * m in [1/2, 1), clamped like prescale_factor (gli_kernel.hpp),
+/// from the exponent bits (no libm call); m finite and > 0.
+template <class T>
+inline T power_of_two_scale(T m) {
+  using Bits = typename std::conditional<sizeof(T) == 8, std::uint64_t, std::uint32_t>::type;
+  constexpr int mant = std::numeric_limits<T>::digits - 1;  // 52 / 23
+  constexpr int bias = std::numeric_limits<T>::max_exponent - 1;  // 1023 / 127
+  Bits b;
+  std::memcpy(&b, &m, sizeof(T));
+  const int biased = static_cast<int>((b >> mant) & Bits((1u << (sizeof(T) == 8 ? 11 : 8)) - 1u));
+  if (biased == 0) {
+    return prescale_factor(m);  // subnormal m: the rare exact path
   }
-#endif
-#if defined(__AVX__)
-  for (; k + 4 <= n; k += 4) _mm256_storeu_pd(x + k, _mm256_sqrt_pd(_mm256_loadu_pd(x + k)));
-#endif
-#if defined(__SSE2__)
-  for (; k + 2 <= n; k += 2) {
-    _mm_storeu_pd(x + k, _mm_sqrt_pd(_mm_loadu_pd(x + k)));
-  }
-#endif
-  for (; k < n; ++k) {
-    x[k] = std::sqrt(x[k]);
-  }
-}
-inline void sqrt_in_place(float* x, std::ptrdiff_t n) {
-  std::ptrdiff_t k = 0;
-#if defined(__AVX512F__)
-  for (; k + 16 <= n; k += 16) {
-    const __m512 v = _mm512_loadu_ps(x + k);
-    _mm512_storeu_ps(x + k, _mm512_mask_sqrt_ps(v, static_cast<__mmask16>(0xFFFF), v));
-  }
-#endif
-#if defined(__AVX__)
-  for (; k + 8 <= n; k += 8) _mm256_storeu_ps(x + k, _mm256_sqrt_ps(_mm256_loadu_ps(x + k)));
-#endif
-#if defined(__SSE2__)
-  for (; k + 4 <= n; k += 4) {
-    _mm_storeu_ps(x + k, _mm_sqrt_ps(_mm_loadu_ps(x + k)));
-  }
-#endif
-  for (; k < n; ++k) {
-    x[k] = std::sqrt(x[k]);
-  }
+  int e = biased - bias + 1;  // m = f 2^e, f in [1/2, 1)
+  constexpr int lo = std::numeric_limits<T>::min_exponent + 2;
+  constexpr int hi = std::numeric_limits<T>::max_exponent - 2;
+  e = e < lo ? lo : (e > hi ? hi : e);
+  const Bits out = static_cast<Bits>(static_cast<Bits>(bias - e) << mant);
+  T k;
+  std::memcpy(&k, &out, sizeof(T));
+  return k;
 }
 
 /// Copies a 3 x N point matrix into x, y, z (unscaled), marks non-finite points in bad and
-/// replaces them by 0; returns the largest finite |coordinate|.
+/// replaces them by 0; returns the largest finite |coordinate| and sets any_bad.
 template <class T, class D>
-inline T load_points(const Eigen::MatrixBase<D>& P, T* x, T* y, T* z, unsigned char* bad) {
+inline T load_points(const Eigen::MatrixBase<D>& P, T* x, T* y, T* z, unsigned char* bad,
+                     bool& any_bad) {
   T m = T(0);
+  bool any = false;
   const Eigen::Index n = P.cols();
   for (Eigen::Index k = 0; k < n; ++k) {
     const T a = P.coeff(0, k), b = P.coeff(1, k), c = P.coeff(2, k);
     const bool ok = std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
     const auto i = static_cast<std::size_t>(k);
     bad[i] = ok ? 0 : 1;
+    any = any || !ok;
     x[i] = ok ? a : T(0);
     y[i] = ok ? b : T(0);
     z[i] = ok ? c : T(0);
-    if (ok) {
-      m = std::max(m, std::max(std::abs(a), std::max(std::abs(b), std::abs(c))));
-    }
+    const T mk = std::max(std::abs(a), std::max(std::abs(b), std::abs(c)));
+    m = ok && mk > m ? mk : m;
   }
+  any_bad = any;
   return m;
 }
 
+/// The prepared (scaled, padded) points of one call; the kernels only read it.
 template <class T>
-inline void scale_points(T* x, T* y, T* z, std::ptrdiff_t n, T s) {
-  using Map = Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>>;
-  Map(x, n) *= s;
-  Map(y, n) *= s;
-  Map(z, n) *= s;
-}
-
-/// Corners e = p_k - q for k < cnt, their norms; and hor[k] = e_k . e_{k+1} for k < cnt - 1.
-template <class T>
-inline void corner_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT px,
-                        const T* TOPOCOORDS_RESTRICT py, const T* TOPOCOORDS_RESTRICT pz, T qx,
-                        T qy, T qz, T* TOPOCOORDS_RESTRICT ex, T* TOPOCOORDS_RESTRICT ey,
-                        T* TOPOCOORDS_RESTRICT ez, T* TOPOCOORDS_RESTRICT nrm,
-                        T* TOPOCOORDS_RESTRICT hor) {
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k < cnt; ++k) {
-    const T x = px[k] - qx, y = py[k] - qy, z = pz[k] - qz;
-    ex[k] = x;
-    ey[k] = y;
-    ez[k] = z;
-    nrm[k] = x * x + y * y + z * z;
+struct PreparedChains {
+  const T *px, *py, *pz, *qx, *qy, *qz, *ux, *uy, *uz, *un;
+  const unsigned char *bad1, *bad2;
+  bool any_bad1 = false, any_bad2 = false;
+  T scale = T(1);
+  bool row_bad(std::ptrdiff_t i) const {
+    return any_bad1 && (bad1[i] != 0 || bad1[i + 1] != 0);
   }
-  sqrt_in_place(nrm, cnt);
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k + 1 < cnt; ++k) {
-    hor[k] = ex[k] * ex[k + 1] + ey[k] * ey[k + 1] + ez[k] * ez[k + 1];
+  bool col_bad(std::ptrdiff_t j) const {
+    return any_bad2 && (bad2[j] != 0 || bad2[j + 1] != 0);
   }
-}
-
-template <class T>
-inline void vertical_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT ax,
-                          const T* TOPOCOORDS_RESTRICT ay, const T* TOPOCOORDS_RESTRICT az,
-                          const T* TOPOCOORDS_RESTRICT bx, const T* TOPOCOORDS_RESTRICT by,
-                          const T* TOPOCOORDS_RESTRICT bz, T* TOPOCOORDS_RESTRICT ver) {
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k < cnt; ++k) {
-    ver[k] = ax[k] * bx[k] + ay[k] * by[k] + az[k] * bz[k];
-  }
-}
-
-/// One column of T: segments i in [0, ni) of chain 1 against segment c->d of chain 2
-/// (v = d - c, vn = |v|). Writes T(i) to out[i] and 1 / 0 to flag[i] (risky / not); returns the
-/// number of risky lanes.
-template <class T>
-inline T column_kernel(std::ptrdiff_t ni, const T* TOPOCOORDS_RESTRICT e0x,
-                       const T* TOPOCOORDS_RESTRICT e0y, const T* TOPOCOORDS_RESTRICT e0z,
-                       const T* TOPOCOORDS_RESTRICT e1x, const T* TOPOCOORDS_RESTRICT e1y,
-                       const T* TOPOCOORDS_RESTRICT e1z, const T* TOPOCOORDS_RESTRICT n0,
-                       const T* TOPOCOORDS_RESTRICT n1, const T* TOPOCOORDS_RESTRICT h0,
-                       const T* TOPOCOORDS_RESTRICT h1, const T* TOPOCOORDS_RESTRICT ver,
-                       const T* TOPOCOORDS_RESTRICT ux, const T* TOPOCOORDS_RESTRICT uy,
-                       const T* TOPOCOORDS_RESTRICT uz, const T* TOPOCOORDS_RESTRICT un, T vx, T vy,
-                       T vz, T vn, T* TOPOCOORDS_RESTRICT out, T* TOPOCOORDS_RESTRICT flag) {
-  using K = WritheKernelTraits<T>;
-  constexpr T inv_2pi = T(0.159154943091895335768883763372514362L);
-  T count = T(0);
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t i = 0; i < ni; ++i) {
-    // Corners: X00 = e0[i], X10 = e0[i+1], X11 = e1[i+1], X01 = e1[i].
-    const T x00 = e0x[i], y00 = e0y[i], z00 = e0z[i];
-    const T x10 = e0x[i + 1], y10 = e0y[i + 1], z10 = e0z[i + 1];
-    const T x11 = e1x[i + 1], y11 = e1y[i + 1], z11 = e1z[i + 1];
-    const T x01 = e1x[i], y01 = e1y[i], z01 = e1z[i];
-    const T n00 = n0[i], n10 = n0[i + 1], n11 = n1[i + 1], n01 = n1[i];
-    const T g = x00 * x11 + y00 * y11 + z00 * z11;  // X00 . X11, the split diagonal
-    // D1: triangle (X00, X10, X11); D2: triangle (X00, X11, X01).
-    const T d1 = n11 * (n00 * n10 + h0[i]) + g * n10 + ver[i + 1] * n00;
-    const T d2 = n00 * (n11 * n01 + h1[i]) + g * n01 + ver[i] * n11;
-    // N = X_min . (u x v), X_min the corner of smallest norm.
-    const bool s1 = n10 < n00;
-    const T xa = s1 ? x10 : x00, ya = s1 ? y10 : y00, za = s1 ? z10 : z00;
-    const T na = s1 ? n10 : n00;
-    const bool s2 = n01 < n11;
-    const T xb = s2 ? x01 : x11, yb = s2 ? y01 : y11, zb = s2 ? z01 : z11;
-    const T nb = s2 ? n01 : n11;
-    const bool s3 = nb < na;
-    const T xm = s3 ? xb : xa, ym = s3 ? yb : ya, zm = s3 ? zb : za;
-    const T nmin = s3 ? nb : na;
-    const T wx = uy[i] * vz - uz[i] * vy;
-    const T wy = uz[i] * vx - ux[i] * vz;
-    const T wz = ux[i] * vy - uy[i] * vx;
-    const T nn = xm * wx + ym * wy + zm * wz;
-    // Risky-lane test.
-    const T m = n00 * n11;
-    const T m1 = m * n10, m2 = m * n01;
-    const T en = nmin * un[i] * vn;
-    const T nn2 = nn * nn;
-    const T s1e = m1 + en, s2e = m2 + en;
-    const T an = nn < T(0) ? -nn : nn;
-    const bool bad1 = K::k2 * (d1 * d1 + nn2) < s1e * s1e;
-    const bool bad2 = K::k2 * (d2 * d2 + nn2) < s2e * s2e;
-    const bool tiny = (m1 < K::tiny) | (m2 < K::tiny);
-    const bool side = (an < K::sign_eps * (s1e + s2e)) & ((d1 < T(0)) | (d2 < T(0)));
-    const bool risky = bad1 | bad2 | tiny | side;
-    const T y = nn * (d1 + d2);
-    const T x = d1 * d2 - nn2;
-    out[i] = fast_atan2(y, x) * inv_2pi;
-    flag[i] = risky ? T(1) : T(0);
-    count += risky ? T(1) : T(0);
-  }
-  return count;
-}
+};
 
 /// Loads both chains into the scratch (scaled by one power of two so that the largest finite
-/// coordinate is in [1/2, 1), non-finite points replaced by 0 and marked) and the segment vectors
-/// of chain 1. Returns the scale.
+/// coordinate is in [1/2, 1), non-finite points replaced by 0 and marked), pads chain 1 with
+/// copies of its last point and computes its segment vectors.
 template <class T, class D1, class D2>
-inline T prepare_points(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2, bool self,
-                        WritheScratch<T>& ws) {
+inline PreparedChains<T> prepare_points(const Eigen::MatrixBase<D1>& P1,
+                                        const Eigen::MatrixBase<D2>& P2, bool self,
+                                        WritheScratch<T>& ws) {
+  using O = KernelOps<T>;
+  constexpr std::ptrdiff_t W = O::width;
   const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
   const std::ptrdiff_t n1 = N1 - 1;
   ws.resize(N1, N2);
-  T m = load_points<T>(P1, ws.px.data(), ws.py.data(), ws.pz.data(), ws.bad1.data());
+  PreparedChains<T> pc;
+  T* px = ws.px.data();
+  T* py = ws.py.data();
+  T* pz = ws.pz.data();
+  T* qx = ws.qx.data();
+  T* qy = ws.qy.data();
+  T* qz = ws.qz.data();
+  T m = load_points<T>(P1, px, py, pz, ws.bad1.data(), pc.any_bad1);
   if (self) {
-    std::copy_n(ws.px.data(), N1, ws.qx.data());
-    std::copy_n(ws.py.data(), N1, ws.qy.data());
-    std::copy_n(ws.pz.data(), N1, ws.qz.data());
+    std::copy_n(px, N1, qx);
+    std::copy_n(py, N1, qy);
+    std::copy_n(pz, N1, qz);
     std::copy_n(ws.bad1.data(), N1, ws.bad2.data());
+    pc.any_bad2 = pc.any_bad1;
   } else {
-    m = std::max(m, load_points<T>(P2, ws.qx.data(), ws.qy.data(), ws.qz.data(), ws.bad2.data()));
+    m = std::max(m, load_points<T>(P2, qx, qy, qz, ws.bad2.data(), pc.any_bad2));
   }
-  const T scale = m > T(0) ? prescale_factor(m) : T(1);
-  scale_points(ws.px.data(), ws.py.data(), ws.pz.data(), N1, scale);
-  scale_points(ws.qx.data(), ws.qy.data(), ws.qz.data(), N2, scale);
-  const T* px = ws.px.data();
-  const T* py = ws.py.data();
-  const T* pz = ws.pz.data();
+  const T scale = m > T(0) ? power_of_two_scale(m) : T(1);
+  pc.scale = scale;
+  const typename O::V s = O::set1(scale);
+  for (std::ptrdiff_t k = 0; k < N1; k += W) {
+    O::store(px + k, O::mul(O::load(px + k), s));
+    O::store(py + k, O::mul(O::load(py + k), s));
+    O::store(pz + k, O::mul(O::load(pz + k), s));
+  }
+  // Pad chain 1 (2 W points) with its last point: padding lanes compute finite garbage.
+  for (std::ptrdiff_t k = N1; k < N1 + 2 * W; ++k) {
+    px[k] = px[N1 - 1];
+    py[k] = py[N1 - 1];
+    pz[k] = pz[N1 - 1];
+  }
+  for (std::ptrdiff_t k = 0; k < N2; ++k) {
+    qx[k] *= scale;
+    qy[k] *= scale;
+    qz[k] *= scale;
+  }
   T* ux = ws.ux.data();
   T* uy = ws.uy.data();
   T* uz = ws.uz.data();
   T* un = ws.un.data();
-  TOPOCOORDS_VECTORIZE_LOOP
-  for (std::ptrdiff_t k = 0; k < n1; ++k) {
-    ux[k] = px[k + 1] - px[k];
-    uy[k] = py[k + 1] - py[k];
-    uz[k] = pz[k + 1] - pz[k];
-    un[k] = ux[k] * ux[k] + uy[k] * uy[k] + uz[k] * uz[k];
+  for (std::ptrdiff_t k = 0; k < n1 + W; k += W) {
+    const auto x = O::sub(O::load(px + k + 1), O::load(px + k));
+    const auto y = O::sub(O::load(py + k + 1), O::load(py + k));
+    const auto z = O::sub(O::load(pz + k + 1), O::load(pz + k));
+    O::store(ux + k, x);
+    O::store(uy + k, y);
+    O::store(uz + k, z);
+    O::store(un + k, O::sqrt(O::fmadd(z, z, O::fmadd(y, y, O::mul(x, x)))));
   }
-  sqrt_in_place(un, n1);
-  return scale;
+  pc.px = px;
+  pc.py = py;
+  pc.pz = pz;
+  pc.qx = qx;
+  pc.qy = qy;
+  pc.qz = qz;
+  pc.ux = ux;
+  pc.uy = uy;
+  pc.uz = uz;
+  pc.un = un;
+  pc.bad1 = ws.bad1.data();
+  pc.bad2 = ws.bad2.data();
+  return pc;
+}
+
+/// Corners e_k = p_k - q for k < cnt (rounded up to whole vectors) into side `d`: their norms,
+/// the dot products e_k . e_{k+1}; with c (the side of the column's other point, else null)
+/// also c_k . e_k into the shared array ver.
+template <class T>
+inline void corner_pass(std::ptrdiff_t cnt, const T* TOPOCOORDS_RESTRICT px,
+                        const T* TOPOCOORDS_RESTRICT py, const T* TOPOCOORDS_RESTRICT pz, T qx_s,
+                        T qy_s, T qz_s, T* TOPOCOORDS_RESTRICT d, const T* TOPOCOORDS_RESTRICT c,
+                        T* TOPOCOORDS_RESTRICT sh) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t W = O::width, S = L::stride;
+  const V qx = O::set1(qx_s), qy = O::set1(qy_s), qz = O::set1(qz_s);
+  for (std::ptrdiff_t k = 0; k < cnt; k += W) {
+    const V x = O::sub(O::load(px + k), qx);
+    const V y = O::sub(O::load(py + k), qy);
+    const V z = O::sub(O::load(pz + k), qz);
+    const V x1 = O::sub(O::load(px + k + 1), qx);
+    const V y1 = O::sub(O::load(py + k + 1), qy);
+    const V z1 = O::sub(O::load(pz + k + 1), qz);
+    O::store(d + L::ex * S + k, x);
+    O::store(d + L::ey * S + k, y);
+    O::store(d + L::ez * S + k, z);
+    O::store(d + L::nrm * S + k, O::sqrt(O::fmadd(z, z, O::fmadd(y, y, O::mul(x, x)))));
+    O::store(d + L::hor * S + k, O::fmadd(z, z1, O::fmadd(y, y1, O::mul(x, x1))));
+    if (c != nullptr) {
+      const V cx = O::load(c + L::ex * S + k), cy = O::load(c + L::ey * S + k);
+      const V cz = O::load(c + L::ez * S + k);
+      O::store(sh + L::ver * S + k, O::fmadd(cz, z, O::fmadd(cy, y, O::mul(cx, x))));
+    }
+  }
+}
+
+/// Segment d - c of chain 2 (the current column) and its length.
+template <class T>
+struct ColumnSegment {
+  T vx, vy, vz, vn;
+};
+
+/// The two-triangle formula for lanes i .. i + W - 1 of a column (side c: corners at c, side d:
+/// at d; sh: the shared arrays), split along X00-X11 (alt = false) or X10-X01 (alt = true):
+/// writes T to *value and returns the risky-lane mask; *hard = the lanes that are risky because
+/// of a vanishing corner or a crossing decided by rounding (for the routing of the tiers).
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE typename O::M pair_lanes(const T* TOPOCOORDS_RESTRICT c,
+                                               const T* TOPOCOORDS_RESTRICT d,
+                                               const T* TOPOCOORDS_RESTRICT sh,
+                                               const ColumnSegment<T>& seg, std::ptrdiff_t i,
+                                               bool alt, typename O::V* value,
+                                               typename O::M* hard) {
+  using V = typename O::V;
+  using M = typename O::M;
+  using K = WritheKernelTraits<T>;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t S = L::stride;
+  const T* c0 = c + i;
+  const T* d0 = d + i;
+  const T* s0 = sh + i;
+  const V x00 = O::load(c0 + L::ex * S), y00 = O::load(c0 + L::ey * S), z00 = O::load(c0 + L::ez * S);
+  const V x10 = O::load(c0 + L::ex * S + 1), y10 = O::load(c0 + L::ey * S + 1);
+  const V z10 = O::load(c0 + L::ez * S + 1);
+  const V x11 = O::load(d0 + L::ex * S + 1), y11 = O::load(d0 + L::ey * S + 1);
+  const V z11 = O::load(d0 + L::ez * S + 1);
+  const V x01 = O::load(d0 + L::ex * S), y01 = O::load(d0 + L::ey * S), z01 = O::load(d0 + L::ez * S);
+  const V n00 = O::load(c0 + L::nrm * S), n10 = O::load(c0 + L::nrm * S + 1);
+  const V n11 = O::load(d0 + L::nrm * S + 1), n01 = O::load(d0 + L::nrm * S);
+  const V h0 = O::load(c0 + L::hor * S), h1 = O::load(d0 + L::hor * S);
+  const V v0 = O::load(s0 + L::ver * S), v1 = O::load(s0 + L::ver * S + 1);
+  V d1, d2, m1, m2;
+  if (!alt) {
+    // Triangles (X00, X10, X11) and (X00, X11, X01); g = X00 . X11.
+    const V g = O::fmadd(z00, z11, O::fmadd(y00, y11, O::mul(x00, x11)));
+    d1 = O::fmadd(n11, O::fmadd(n00, n10, h0), O::fmadd(g, n10, O::mul(v1, n00)));
+    d2 = O::fmadd(n00, O::fmadd(n11, n01, h1), O::fmadd(g, n01, O::mul(v0, n11)));
+    const V m = O::mul(n00, n11);
+    m1 = O::mul(m, n10);
+    m2 = O::mul(m, n01);
+  } else {
+    // Triangles (X10, X11, X01) and (X10, X01, X00); g = X10 . X01.
+    const V g = O::fmadd(z10, z01, O::fmadd(y10, y01, O::mul(x10, x01)));
+    d1 = O::fmadd(n01, O::fmadd(n10, n11, v1), O::fmadd(g, n11, O::mul(h1, n10)));
+    d2 = O::fmadd(n00, O::fmadd(n10, n01, g), O::fmadd(h0, n01, O::mul(v0, n10)));
+    const V m = O::mul(n10, n01);
+    m1 = O::mul(m, n11);
+    m2 = O::mul(m, n00);
+  }
+  // N = X_min . (u x v), X_min the corner of smallest norm.
+  const M s1 = O::lt(n10, n00);
+  const V xa = O::select(s1, x10, x00), ya = O::select(s1, y10, y00), za = O::select(s1, z10, z00);
+  const V na = O::min(n10, n00);
+  const M s2 = O::lt(n01, n11);
+  const V xb = O::select(s2, x01, x11), yb = O::select(s2, y01, y11), zb = O::select(s2, z01, z11);
+  const V nb = O::min(n01, n11);
+  const M s3 = O::lt(nb, na);
+  const V xm = O::select(s3, xb, xa), ym = O::select(s3, yb, ya), zm = O::select(s3, zb, za);
+  const V nmin = O::min(na, nb);
+  const V ux = O::load(s0 + L::ux * S), uy = O::load(s0 + L::uy * S), uz = O::load(s0 + L::uz * S);
+  const V vx = O::set1(seg.vx), vy = O::set1(seg.vy), vz = O::set1(seg.vz);
+  const V wx = O::fmsub(uy, vz, O::mul(uz, vy));
+  const V wy = O::fmsub(uz, vx, O::mul(ux, vz));
+  const V wz = O::fmsub(ux, vy, O::mul(uy, vx));
+  const V nn = O::fmadd(zm, wz, O::fmadd(ym, wy, O::mul(xm, wx)));
+  // Risky-lane test (WritheKernelTraits).
+  const V en = O::mul(nmin, O::mul(O::load(s0 + L::un * S), O::set1(seg.vn)));
+  const V s1e = O::add(m1, en), s2e = O::add(m2, en);
+  const V nn2 = O::mul(nn, nn);
+  const V k2 = O::set1(K::k2);
+  const M bad1 = O::lt(O::mul(k2, O::fmadd(d1, d1, nn2)), O::mul(s1e, s1e));
+  const M bad2 = O::lt(O::mul(k2, O::fmadd(d2, d2, nn2)), O::mul(s2e, s2e));
+  const M tiny = O::lt(O::min(m1, m2), O::set1(K::tiny));
+  const M side = O::m_and(O::lt(O::abs(nn), O::mul(O::set1(K::sign_eps), O::add(s1e, s2e))),
+                          O::lt(O::min(d1, d2), O::set1(T(0))));
+  const V y = O::mul(nn, O::add(d1, d2));
+  const V x = O::fmsub(d1, d2, nn2);
+  constexpr T inv_2pi = T(0.159154943091895335768883763372514362L);
+  *value = O::mul(atan2_lanes<O, T>(y, x), O::set1(inv_2pi));
+  *hard = O::m_or(tiny, side);
+  return O::m_or(O::m_or(bad1, bad2), *hard);
+}
+
+/// One column of T: rows i < ni of the block against segment seg. Writes T to out[i] and
+/// collects the vectors with risky lanes into cs.risky_chunk / risky_bits; returns their count.
+template <class T>
+inline std::ptrdiff_t column_kernel(std::ptrdiff_t ni, const T* TOPOCOORDS_RESTRICT c,
+                                    const T* TOPOCOORDS_RESTRICT d,
+                                    const T* TOPOCOORDS_RESTRICT sh, const ColumnSegment<T> seg,
+                                    T* TOPOCOORDS_RESTRICT out, std::int32_t* TOPOCOORDS_RESTRICT chunks,
+                                    std::uint32_t* TOPOCOORDS_RESTRICT chunk_bits) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  constexpr std::ptrdiff_t W = O::width;
+  std::ptrdiff_t nr = 0;
+  std::ptrdiff_t i = 0;
+  typename O::M hard;
+  for (; i + W <= ni; i += W) {
+    V value;
+    const unsigned bits = O::bits(pair_lanes<O, T>(c, d, sh, seg, i, false, &value, &hard));
+    O::store(out + i, value);
+    if (bits != 0u) {
+      chunks[nr] = static_cast<std::int32_t>(i);
+      chunk_bits[nr] = bits;
+      ++nr;
+    }
+  }
+  if (i < ni) {
+    const int rem = static_cast<int>(ni - i);
+    V value;
+    const unsigned bits =
+        O::bits(pair_lanes<O, T>(c, d, sh, seg, i, false, &value, &hard)) & ((1u << rem) - 1u);
+    O::store_first(out + i, value, rem);
+    if (bits != 0u) {
+      chunks[nr] = static_cast<std::int32_t>(i);
+      chunk_bits[nr] = bits;
+      ++nr;
+    }
+  }
+  return nr;
+}
+
+/// Where a risky lane goes (tiers 2 to 4).
+enum class LaneRoute { alternate, precise, accurate };
+
+/// Tier 2 for one lane: the other diagonal's split. Writes its value and returns
+/// LaneRoute::alternate when that split is well-conditioned; else precise (only the
+/// triangles' conditioning failed: an endpoint near the other segment) or accurate (a vanishing
+/// corner or a crossing decided by rounding, in either split: segment_gli's conventions decide).
+template <class T>
+inline LaneRoute alternate_lane(const T* c, const T* d, const T* sh, const ColumnSegment<T>& seg,
+                                std::ptrdiff_t i, T* value) {
+  using O1 = simd::Ops1<T>;
+  typename O1::V v;
+  typename O1::M hard_b, hard_a;
+  const bool risky = O1::bits(pair_lanes<O1, T>(c, d, sh, seg, i, true, &v, &hard_b)) != 0u;
+  if (!risky) {
+    *value = v.v;
+    return LaneRoute::alternate;
+  }
+  static_cast<void>(pair_lanes<O1, T>(c, d, sh, seg, i, false, &v, &hard_a));
+  return (O1::bits(hard_a) | O1::bits(hard_b)) != 0u ? LaneRoute::accurate : LaneRoute::precise;
+}
+
+#if defined(__FAST_MATH__)
+inline constexpr bool precise_tier_enabled = false;  // the error-free transformations need IEEE
+#else
+inline constexpr bool precise_tier_enabled = true;
+#endif
+
+/// Tier 3: the two-triangle formula (split X00-X11) in double-double for the staged lanes:
+/// corners and segment vectors are exact differences of the (scaled) points, norms, dot
+/// products, D1, D2, N, y and x are pairs; atan2 of the rounded y, x. Its error is ~2^-45 of the
+/// double formula's, so it is accepted down to |D_t + iN| >= (M_t + E_N) / 2^45
+/// (WritheKernelTraits::precise_k2). Writes T to *value; returns the lanes it cannot take.
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE typename O::M precise_lanes(const T (*stage)[KernelOps<T>::width],
+                                                  typename O::V* value) {
+  using V = typename O::V;
+  using M = typename O::M;
+  using P = dd::Pair<O>;
+  using K = WritheKernelTraits<T>;
+  V a[3], b[3], c[3], d[3];
+  for (int k = 0; k < 3; ++k) {
+    a[k] = O::load(stage[k]);
+    b[k] = O::load(stage[3 + k]);
+    c[k] = O::load(stage[6 + k]);
+    d[k] = O::load(stage[9 + k]);
+  }
+  P x00[3], x10[3], x11[3], x01[3], u[3], v[3];
+  for (int k = 0; k < 3; ++k) {
+    x00[k] = dd::two_sum<O>(a[k], O::neg(c[k]));
+    x10[k] = dd::two_sum<O>(b[k], O::neg(c[k]));
+    x11[k] = dd::two_sum<O>(b[k], O::neg(d[k]));
+    x01[k] = dd::two_sum<O>(a[k], O::neg(d[k]));
+    u[k] = dd::two_sum<O>(b[k], O::neg(a[k]));
+    v[k] = dd::two_sum<O>(d[k], O::neg(c[k]));
+  }
+  const P n00 = dd::sqrt<O, T>(dd::dot<O, T>(x00, x00));
+  const P n10 = dd::sqrt<O, T>(dd::dot<O, T>(x10, x10));
+  const P n11 = dd::sqrt<O, T>(dd::dot<O, T>(x11, x11));
+  const P n01 = dd::sqrt<O, T>(dd::dot<O, T>(x01, x01));
+  const P h0 = dd::dot<O, T>(x00, x10), h1 = dd::dot<O, T>(x11, x01);
+  const P v0 = dd::dot<O, T>(x00, x01), v1 = dd::dot<O, T>(x10, x11);
+  const P g = dd::dot<O, T>(x00, x11);
+  const P d1 = dd::add<O>(dd::mul<O, T>(n11, dd::add<O>(dd::mul<O, T>(n00, n10), h0)),
+                          dd::add<O>(dd::mul<O, T>(g, n10), dd::mul<O, T>(v1, n00)));
+  const P d2 = dd::add<O>(dd::mul<O, T>(n00, dd::add<O>(dd::mul<O, T>(n11, n01), h1)),
+                          dd::add<O>(dd::mul<O, T>(g, n01), dd::mul<O, T>(v0, n11)));
+  P w[3];
+  w[0] = dd::sub<O>(dd::mul<O, T>(u[1], v[2]), dd::mul<O, T>(u[2], v[1]));
+  w[1] = dd::sub<O>(dd::mul<O, T>(u[2], v[0]), dd::mul<O, T>(u[0], v[2]));
+  w[2] = dd::sub<O>(dd::mul<O, T>(u[0], v[1]), dd::mul<O, T>(u[1], v[0]));
+  const P nn = dd::dot<O, T>(x00, w);
+  // The test of WritheKernelTraits with K = 2^45 on the leading parts (E_N from X00).
+  const V m = O::mul(n00.hi, n11.hi);
+  const V m1 = O::mul(m, n10.hi), m2 = O::mul(m, n01.hi);
+  const V un = O::sqrt(O::fmadd(u[2].hi, u[2].hi, O::fmadd(u[1].hi, u[1].hi, O::mul(u[0].hi, u[0].hi))));
+  const V vn = O::sqrt(O::fmadd(v[2].hi, v[2].hi, O::fmadd(v[1].hi, v[1].hi, O::mul(v[0].hi, v[0].hi))));
+  const V en = O::mul(n00.hi, O::mul(un, vn));
+  const V s1e = O::add(m1, en), s2e = O::add(m2, en);
+  const V nn2 = O::mul(nn.hi, nn.hi);
+  const V k2 = O::set1(K::precise_k2);
+  const M bad1 = O::lt(O::mul(k2, O::fmadd(d1.hi, d1.hi, nn2)), O::mul(s1e, s1e));
+  const M bad2 = O::lt(O::mul(k2, O::fmadd(d2.hi, d2.hi, nn2)), O::mul(s2e, s2e));
+  const M tiny = O::lt(O::min(m1, m2), O::set1(K::tiny));
+  const M side =
+      O::m_and(O::lt(O::abs(nn.hi), O::mul(O::set1(K::precise_sign_eps), O::add(s1e, s2e))),
+               O::lt(O::min(d1.hi, d2.hi), O::set1(T(0))));
+  const P y = dd::mul<O, T>(nn, dd::add<O>(d1, d2));
+  const P x = dd::sub<O>(dd::mul<O, T>(d1, d2), dd::mul<O, T>(nn, nn));
+  constexpr T inv_2pi = T(0.159154943091895335768883763372514362L);
+  *value = O::mul(atan2_lanes<O, T>(y.hi, x.hi), O::set1(inv_2pi));
+  return O::m_or(O::m_or(bad1, bad2), O::m_or(tiny, side));
+}
+
+/// Evaluates the staged lanes of a task (tier 3) and hands those it cannot take to
+/// accurate(row, column) (tier 4). Padding lanes repeat lane 0.
+template <class T, class Accurate>
+inline void flush_precise(WritheColumnScratch<T>& cs, const Accurate& accurate) {
+  using O = KernelOps<T>;
+  constexpr int W = static_cast<int>(O::width);
+  const int n = cs.staged;
+  if (n == 0) {
+    return;
+  }
+  for (int q = 0; q < 12; ++q) {
+    for (int k = n; k < W; ++k) {
+      cs.stage[q][k] = cs.stage[q][0];
+    }
+  }
+  typename O::V value;
+  const unsigned bad = O::bits(precise_lanes<O, T>(cs.stage, &value));
+  alignas(64) T vals[W];
+  O::store(vals, value);
+  for (int k = 0; k < n; ++k) {
+    if ((bad >> k) & 1u) {
+      *cs.stage_out[k] = accurate(cs.stage_row[k], cs.stage_col[k]);
+      ++cs.recomputed;
+    } else {
+      *cs.stage_out[k] = vals[k];
+      ++cs.precise;
+    }
+  }
+  cs.staged = 0;
+}
+
+/// Stages lane (row, col) of the prepared chains for the precise tier; flushes a full batch.
+template <class T, class Accurate>
+inline void stage_precise(WritheColumnScratch<T>& cs, const PreparedChains<T>& pc,
+                          std::ptrdiff_t row, std::ptrdiff_t col, T* out,
+                          const Accurate& accurate) {
+  const int k = cs.staged;
+  const T pts[12] = {pc.px[row],     pc.py[row],     pc.pz[row],     pc.px[row + 1],
+                     pc.py[row + 1], pc.pz[row + 1], pc.qx[col],     pc.qy[col],
+                     pc.qz[col],     pc.qx[col + 1], pc.qy[col + 1], pc.qz[col + 1]};
+  for (int q = 0; q < 12; ++q) {
+    cs.stage[q][k] = pts[q];
+  }
+  cs.stage_out[k] = out;
+  cs.stage_row[k] = row;
+  cs.stage_col[k] = col;
+  cs.staged = k + 1;
+  if (cs.staged == WritheColumnScratch<T>::width) {
+    flush_precise(cs, accurate);
+  }
+}
+
+/// Copies chain 1's segment vectors of rows i0 .. i0 + cnt (whole vectors) into the shared
+/// arrays of a task's column scratch.
+template <class T>
+inline void load_block_segments(const PreparedChains<T>& pc, std::ptrdiff_t i0,
+                                std::ptrdiff_t cnt, T* sh) {
+  using O = KernelOps<T>;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t W = O::width, S = L::stride;
+  for (std::ptrdiff_t k = 0; k < cnt; k += W) {
+    O::store(sh + L::ux * S + k, O::load(pc.ux + i0 + k));
+    O::store(sh + L::uy * S + k, O::load(pc.uy + i0 + k));
+    O::store(sh + L::uz * S + k, O::load(pc.uz + i0 + k));
+    O::store(sh + L::un * S + k, O::load(pc.un + i0 + k));
+  }
 }
 
 /// Fills the n1 x n2 matrix at `out` (column-major, leading dimension ld) with the writhe matrix
 /// of P1 (3 x N1) and P2 (3 x N2); or, with self = true (P2 is P1), its strict upper triangle
 /// without the first superdiagonal (pairs i < j - 1); the caller fills the rest.
-/// accurate(i, j) recomputes one entry with the scalar kernel.
+/// accurate(i, j) recomputes one entry with the scalar kernel. par splits large matrices into
+/// column blocks run as tasks (results identical to the serial ones).
 template <class T, class D1, class D2, class Accurate>
 inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
                            bool self, T* out, std::ptrdiff_t ld, WritheScratch<T>& ws,
-                           const Accurate& accurate) {
+                           const Accurate& accurate, const ParallelSettings& par) {
   const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
   const std::ptrdiff_t n1 = N1 - 1, n2 = N2 - 1;
   ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
   if (n1 <= 0 || n2 <= 0) {
     return;
   }
-  prepare_points<T>(P1, P2, self, ws);
-  const T* px = ws.px.data();
-  const T* py = ws.py.data();
-  const T* pz = ws.pz.data();
-  const T* qx = ws.qx.data();
-  const T* qy = ws.qy.data();
-  const T* qz = ws.qz.data();
-  const bool any_bad1 =
-      std::any_of(ws.bad1.begin(), ws.bad1.begin() + N1, [](unsigned char b) { return b != 0; });
-  auto row_bad = [&](std::ptrdiff_t i) {
-    return any_bad1 && (ws.bad1[static_cast<std::size_t>(i)] != 0 ||
-                        ws.bad1[static_cast<std::size_t>(i + 1)] != 0);
-  };
-  std::ptrdiff_t recomputed = 0;
-  // Row blocks of chain 1's segments keep the per-column arrays in L1/L2 for long chains; each
-  // block sweeps all columns j (for self: the columns j >= i0 + 2 that have pairs i < j - 1).
+  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+  const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
+  const std::ptrdiff_t tasks = task_count(par, pairs, n2);
+  ws.resize_tasks(tasks);
   constexpr std::ptrdiff_t B = WritheKernelTraits<T>::block;
-  for (std::ptrdiff_t i0 = 0; i0 < n1; i0 += B) {
-    const std::ptrdiff_t i1 = std::min(n1, i0 + B);
-    const std::ptrdiff_t cnt = i1 - i0 + 1;  // points i0 .. i1
-    const std::ptrdiff_t j0 = self ? i0 + 2 : 0;
-    if (j0 >= n2) {
-      break;
-    }
-    int cur = 0;  // ex[cur] etc. hold p_k - q_j
-    corner_pass(cnt, px + i0, py + i0, pz + i0, qx[j0], qy[j0], qz[j0], ws.ex[cur].data(),
-                ws.ey[cur].data(), ws.ez[cur].data(), ws.nrm[cur].data(), ws.hor[cur].data());
-    for (std::ptrdiff_t j = j0; j < n2; ++j) {
-      const int nxt = 1 - cur;
-      corner_pass(cnt, px + i0, py + i0, pz + i0, qx[j + 1], qy[j + 1], qz[j + 1],
-                  ws.ex[nxt].data(), ws.ey[nxt].data(), ws.ez[nxt].data(), ws.nrm[nxt].data(),
-                  ws.hor[nxt].data());
-      vertical_pass(cnt, ws.ex[cur].data(), ws.ey[cur].data(), ws.ez[cur].data(), ws.ex[nxt].data(),
-                    ws.ey[nxt].data(), ws.ez[nxt].data(), ws.ver.data());
-      const std::ptrdiff_t ni = (self ? std::min(i1, j - 1) : i1) - i0;
-      const T vx = qx[j + 1] - qx[j], vy = qy[j + 1] - qy[j], vz = qz[j + 1] - qz[j];
-      const T vn = std::sqrt(vx * vx + vy * vy + vz * vz);
-      T* col = out + j * ld + i0;
-      const T risky =
-          column_kernel(ni, ws.ex[cur].data(), ws.ey[cur].data(), ws.ez[cur].data(),
-                        ws.ex[nxt].data(), ws.ey[nxt].data(), ws.ez[nxt].data(), ws.nrm[cur].data(),
-                        ws.nrm[nxt].data(), ws.hor[cur].data(), ws.hor[nxt].data(), ws.ver.data(),
-                        ws.ux.data() + i0, ws.uy.data() + i0, ws.uz.data() + i0, ws.un.data() + i0,
-                        vx, vy, vz, vn, col, ws.flag.data());
-      const bool col_bad = ws.bad2[static_cast<std::size_t>(j)] != 0 ||
-                           ws.bad2[static_cast<std::size_t>(j + 1)] != 0;
-      if (risky > T(0) && !col_bad) {
-        for (std::ptrdiff_t i = 0; i < ni; ++i) {
-          if (ws.flag[static_cast<std::size_t>(i)] != T(0) && !row_bad(i0 + i)) {
-            col[i] = accurate(i0 + i, j);
-            ++recomputed;
+  auto run = [&](std::ptrdiff_t t) {
+    WritheColumnScratch<T>& cs = ws.tasks[static_cast<std::size_t>(t)];
+    cs.recomputed = 0;
+    cs.alternate = 0;
+    cs.precise = 0;
+    cs.staged = 0;
+    T* sh = cs.shared();
+    const std::ptrdiff_t jb = task_column(t, tasks, n2, self);
+    const std::ptrdiff_t je = task_column(t + 1, tasks, n2, self);
+    for (std::ptrdiff_t i0 = 0; i0 < n1; i0 += B) {
+      const std::ptrdiff_t i1 = std::min(n1, i0 + B);
+      const std::ptrdiff_t cnt = i1 - i0 + 1;  // points i0 .. i1
+      const std::ptrdiff_t j0 = std::max(jb, self ? i0 + 2 : std::ptrdiff_t(0));
+      if (j0 >= je) {
+        continue;
+      }
+      load_block_segments(pc, i0, cnt, sh);
+      int cur = 0;  // side `cur` holds the corners at q_j
+      corner_pass<T>(cnt, pc.px + i0, pc.py + i0, pc.pz + i0, pc.qx[j0], pc.qy[j0], pc.qz[j0],
+                     cs.side(cur), nullptr, sh);
+      for (std::ptrdiff_t j = j0; j < je; ++j) {
+        const int nxt = 1 - cur;
+        T* c = cs.side(cur);
+        T* d = cs.side(nxt);
+        corner_pass<T>(cnt, pc.px + i0, pc.py + i0, pc.pz + i0, pc.qx[j + 1], pc.qy[j + 1],
+                       pc.qz[j + 1], d, c, sh);
+        const std::ptrdiff_t ni = (self ? std::min(i1, j - 1) : i1) - i0;
+        ColumnSegment<T> seg;
+        seg.vx = pc.qx[j + 1] - pc.qx[j];
+        seg.vy = pc.qy[j + 1] - pc.qy[j];
+        seg.vz = pc.qz[j + 1] - pc.qz[j];
+        seg.vn = std::sqrt(seg.vx * seg.vx + seg.vy * seg.vy + seg.vz * seg.vz);
+        T* col = out + j * ld + i0;
+        const std::ptrdiff_t nr = column_kernel<T>(ni, c, d, sh, seg, col, cs.risky_chunk.data(),
+                                                   cs.risky_bits.data());
+        const bool col_bad = pc.col_bad(j);
+        if (nr > 0 && !col_bad) {
+          for (std::ptrdiff_t r = 0; r < nr; ++r) {
+            const std::ptrdiff_t base = cs.risky_chunk[static_cast<std::size_t>(r)];
+            unsigned bits = cs.risky_bits[static_cast<std::size_t>(r)];
+            while (bits != 0u) {
+              const std::ptrdiff_t i = base + simd::lowest_bit(bits);
+              bits &= bits - 1u;
+              if (pc.row_bad(i0 + i)) {
+                continue;
+              }
+              const LaneRoute route = alternate_lane<T>(c, d, sh, seg, i, &col[i]);
+              if (route == LaneRoute::alternate) {
+                ++cs.alternate;
+              } else if (route == LaneRoute::precise && precise_tier_enabled) {
+                stage_precise(cs, pc, i0 + i, j, &col[i], accurate);
+              } else {
+                col[i] = accurate(i0 + i, j);
+                ++cs.recomputed;
+              }
+            }
           }
         }
-      }
-      if (col_bad) {
-        std::fill_n(col, ni, std::numeric_limits<T>::quiet_NaN());
-      } else if (any_bad1) {
-        for (std::ptrdiff_t i = 0; i < ni; ++i) {
-          if (row_bad(i0 + i)) {
-            col[i] = std::numeric_limits<T>::quiet_NaN();
+        if (col_bad) {
+          std::fill_n(col, ni, std::numeric_limits<T>::quiet_NaN());
+        } else if (pc.any_bad1) {
+          for (std::ptrdiff_t i = 0; i < ni; ++i) {
+            if (pc.row_bad(i0 + i)) {
+              col[i] = std::numeric_limits<T>::quiet_NaN();
+            }
           }
         }
+        cur = nxt;
       }
-      cur = nxt;
     }
+    flush_precise(cs, accurate);
+  };
+  run_tasks(par, tasks, run);
+  for (std::ptrdiff_t t = 0; t < tasks; ++t) {
+    ws.last_recomputed += ws.tasks[static_cast<std::size_t>(t)].recomputed;
+    ws.last_alternate += ws.tasks[static_cast<std::size_t>(t)].alternate;
+    ws.last_precise += ws.tasks[static_cast<std::size_t>(t)].precise;
   }
-  ws.last_recomputed = recomputed;
 }
 
 }  // namespace detail
