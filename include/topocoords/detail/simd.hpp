@@ -123,6 +123,8 @@ struct Ops1 {
   static TOPOCOORDS_SIMD_INLINE M m_and(M a, M b) { return {a.m && b.m}; }
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return m.m ? a : b; }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) { return m.m ? 1u : 0u; }
+  /// Lanes 1 .. W-1 of a followed by lane 0 of next.
+  static TOPOCOORDS_SIMD_INLINE V shift1(V, V next) { return next; }
 };
 
 // ----- x86 -----------------------------------------------------------------------------------
@@ -183,6 +185,7 @@ struct OpsSse2d {
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) {
     return static_cast<unsigned>(_mm_movemask_pd(m));
   }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) { return _mm_shuffle_pd(a, next, 1); }
 };
 
 struct OpsSse2f {
@@ -238,6 +241,10 @@ struct OpsSse2f {
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) {
     return static_cast<unsigned>(_mm_movemask_ps(m));
   }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+    const V t = _mm_move_ss(a, next);  // next0 a1 a2 a3
+    return _mm_shuffle_ps(t, t, _MM_SHUFFLE(0, 3, 2, 1));
+  }
 };
 #endif
 
@@ -292,6 +299,10 @@ struct OpsAvxd {
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) {
     return static_cast<unsigned>(_mm256_movemask_pd(m));
   }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+    const V t = _mm256_permute2f128_pd(a, next, 0x21);  // a2 a3 next0 next1
+    return _mm256_shuffle_pd(a, t, 0x5);
+  }
 };
 
 struct OpsAvxf {
@@ -342,6 +353,17 @@ struct OpsAvxf {
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return _mm256_blendv_ps(b, a, m); }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) {
     return static_cast<unsigned>(_mm256_movemask_ps(m));
+  }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+#if defined(__AVX2__)
+    const __m256i t = _mm256_castps_si256(_mm256_permute2f128_ps(a, next, 0x21));
+    return _mm256_castsi256_ps(_mm256_alignr_epi8(t, _mm256_castps_si256(a), 4));
+#else
+    alignas(32) float buf[16];
+    _mm256_store_ps(buf, a);
+    _mm256_store_ps(buf + 8, next);
+    return _mm256_loadu_ps(buf + 1);
+#endif
   }
 };
 #endif
@@ -397,6 +419,10 @@ struct Ops512d {
   static TOPOCOORDS_SIMD_INLINE M m_and(M a, M b) { return static_cast<M>(a & b); }
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+    return _mm512_castsi512_pd(
+        _mm512_alignr_epi64(_mm512_castpd_si512(next), _mm512_castpd_si512(a), 1));
+  }
 };
 
 struct Ops512f {
@@ -445,6 +471,10 @@ struct Ops512f {
   static TOPOCOORDS_SIMD_INLINE M m_and(M a, M b) { return static_cast<M>(a & b); }
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
+  static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+    return _mm512_castsi512_ps(
+        _mm512_alignr_epi32(_mm512_castps_si512(next), _mm512_castps_si512(a), 1));
+  }
 };
 #endif
 

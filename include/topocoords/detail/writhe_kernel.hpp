@@ -147,6 +147,7 @@ struct WritheScratch {
   AlignedVector<T> px, py, pz;      // chain 1 (rows) points, scaled, padded
   AlignedVector<T> qx, qy, qz;      // chain 2 (columns) points, scaled
   AlignedVector<T> ux, uy, uz, un;  // chain 1 segment vectors and lengths, padded
+  AlignedVector<T> vx, vy, vz, vn;  // chain 2 segment vectors and lengths
   std::vector<unsigned char> bad1, bad2;  // points with a non-finite coordinate
   std::vector<WritheColumnScratch<T>> tasks;  // per-task column arrays; [0] is the serial one
   std::ptrdiff_t points1 = 0, points2 = 0;    // capacity in points of chain 1 / chain 2
@@ -186,7 +187,7 @@ struct WritheScratch {
     for (auto* v : {&px, &py, &pz, &ux, &uy, &uz, &un}) {
       v->resize(n1, T(0));
     }
-    for (auto* v : {&qx, &qy, &qz}) {
+    for (auto* v : {&qx, &qy, &qz, &vx, &vy, &vz, &vn}) {
       v->resize(n2, T(0));
     }
     bad1.resize(n1);
@@ -221,33 +222,49 @@ inline T power_of_two_scale(T m) {
 }
 
 /// Copies a 3 x N point matrix into x, y, z (unscaled), marks non-finite points in bad and
-/// replaces them by 0; returns the largest finite |coordinate| and sets any_bad.
+/// replaces them by 0; returns the largest finite |coordinate| and sets any_bad. (bad is only
+/// written when a point is non-finite: PreparedChains reads it only then.)
 template <class T, class D>
-inline T load_points(const Eigen::MatrixBase<D>& P, T* x, T* y, T* z, unsigned char* bad,
-                     bool& any_bad) {
+inline T load_points(const Eigen::MatrixBase<D>& P, T* TOPOCOORDS_RESTRICT x,
+                     T* TOPOCOORDS_RESTRICT y, T* TOPOCOORDS_RESTRICT z,
+                     unsigned char* TOPOCOORDS_RESTRICT bad, bool& any_bad) {
   T m = T(0);
-  bool any = false;
+  // x - x is 0 for finite x and NaN for inf / NaN; the sum stays NaN once it is.
+  T probe = T(0);
   const Eigen::Index n = P.cols();
   for (Eigen::Index k = 0; k < n; ++k) {
     const T a = P.coeff(0, k), b = P.coeff(1, k), c = P.coeff(2, k);
-    const bool ok = std::isfinite(a) && std::isfinite(b) && std::isfinite(c);
-    const auto i = static_cast<std::size_t>(k);
-    bad[i] = ok ? 0 : 1;
-    any = any || !ok;
-    x[i] = ok ? a : T(0);
-    y[i] = ok ? b : T(0);
-    z[i] = ok ? c : T(0);
-    const T mk = std::max(std::abs(a), std::max(std::abs(b), std::abs(c)));
-    m = ok && mk > m ? mk : m;
+    probe += (a - a) + (b - b) + (c - c);
+    x[k] = a;
+    y[k] = b;
+    z[k] = c;
+    const T aa = std::abs(a), ab = std::abs(b), ac = std::abs(c);
+    const T mk = aa < ab ? ab : aa;
+    const T ml = mk < ac ? ac : mk;
+    m = m < ml ? ml : m;
   }
-  any_bad = any;
+  any_bad = !(probe == T(0));
+  if (!any_bad) {
+    return m;
+  }
+  m = T(0);
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const T a = x[k], b = y[k], c = z[k];
+    const bool ok = (a - a) + (b - b) + (c - c) == T(0);
+    bad[k] = static_cast<unsigned char>(ok ? 0 : 1);
+    x[k] = ok ? a : T(0);
+    y[k] = ok ? b : T(0);
+    z[k] = ok ? c : T(0);
+    const T mk = std::max(std::abs(x[k]), std::max(std::abs(y[k]), std::abs(z[k])));
+    m = m < mk ? mk : m;
+  }
   return m;
 }
 
 /// The prepared (scaled, padded) points of one call; the kernels only read it.
 template <class T>
 struct PreparedChains {
-  const T *px, *py, *pz, *qx, *qy, *qz, *ux, *uy, *uz, *un;
+  const T *px, *py, *pz, *qx, *qy, *qz, *ux, *uy, *uz, *un, *vx, *vy, *vz, *vn;
   const unsigned char *bad1, *bad2;
   bool any_bad1 = false, any_bad2 = false;
   T scale = T(1);
@@ -290,23 +307,47 @@ inline PreparedChains<T> prepare_points(const Eigen::MatrixBase<D1>& P1,
   }
   const T scale = m > T(0) ? power_of_two_scale(m) : T(1);
   pc.scale = scale;
+  // Pad both chains (2 W points) with their last point, then scale whole vectors: padding lanes
+  // compute finite (non-denormal) garbage.
+  for (T* a : {px, py, pz}) {
+    const typename O::V last = O::set1(a[N1 - 1]);
+    O::store(a + N1, last);
+    O::store(a + N1 + W, last);
+  }
+  for (T* a : {qx, qy, qz}) {
+    const typename O::V last = O::set1(a[N2 - 1]);
+    O::store(a + N2, last);
+    O::store(a + N2 + W, last);
+  }
   const typename O::V s = O::set1(scale);
-  for (std::ptrdiff_t k = 0; k < N1; k += W) {
+  for (std::ptrdiff_t k = 0; k < N1 + W; k += W) {
     O::store(px + k, O::mul(O::load(px + k), s));
     O::store(py + k, O::mul(O::load(py + k), s));
     O::store(pz + k, O::mul(O::load(pz + k), s));
   }
-  // Pad chain 1 (2 W points) with its last point: padding lanes compute finite garbage.
-  for (std::ptrdiff_t k = N1; k < N1 + 2 * W; ++k) {
-    px[k] = px[N1 - 1];
-    py[k] = py[N1 - 1];
-    pz[k] = pz[N1 - 1];
+  for (std::ptrdiff_t k = 0; k < N2; k += W) {
+    O::store(qx + k, O::mul(O::load(qx + k), s));
+    O::store(qy + k, O::mul(O::load(qy + k), s));
+    O::store(qz + k, O::mul(O::load(qz + k), s));
   }
-  for (std::ptrdiff_t k = 0; k < N2; ++k) {
-    qx[k] *= scale;
-    qy[k] *= scale;
-    qz[k] *= scale;
+  // Chain 2's segments d - c and their lengths (broadcast once per column).
+  T* vx = ws.vx.data();
+  T* vy = ws.vy.data();
+  T* vz = ws.vz.data();
+  T* vn = ws.vn.data();
+  for (std::ptrdiff_t k = 0; k + 1 < N2; k += W) {
+    const auto x = O::sub(O::load(qx + k + 1), O::load(qx + k));
+    const auto y = O::sub(O::load(qy + k + 1), O::load(qy + k));
+    const auto z = O::sub(O::load(qz + k + 1), O::load(qz + k));
+    O::store(vx + k, x);
+    O::store(vy + k, y);
+    O::store(vz + k, z);
+    O::store(vn + k, O::sqrt(O::fmadd(z, z, O::fmadd(y, y, O::mul(x, x)))));
   }
+  pc.vx = vx;
+  pc.vy = vy;
+  pc.vz = vz;
+  pc.vn = vn;
   T* ux = ws.ux.data();
   T* uy = ws.uy.data();
   T* uz = ws.uz.data();
@@ -374,35 +415,70 @@ struct ColumnSegment {
   T vx, vy, vz, vn;
 };
 
-/// The two-triangle formula for lanes i .. i + W - 1 of a column (side c: corners at c, side d:
-/// at d; sh: the shared arrays), split along X00-X11 (alt = false) or X10-X01 (alt = true):
-/// writes T to *value and returns the risky-lane mask; *hard = the lanes that are risky because
-/// of a vanishing corner or a crossing decided by rounding (for the routing of the tiers).
+/// What the two-triangle formula reads for W lanes: the corners X00 = p_i - c, X10 = p_{i+1} - c,
+/// X11 = p_{i+1} - d, X01 = p_i - d, their norms, the dot products of corners that share a point
+/// (h0 = X00.X10, h1 = X11.X01, v0 = X00.X01, v1 = X10.X11) and the row segment u = p_{i+1} - p_i.
+template <class O>
+struct PairInputs {
+  typename O::V x00, y00, z00, x10, y10, z10, x11, y11, z11, x01, y01, z01;
+  typename O::V n00, n10, n11, n01, h0, h1, v0, v1, ux, uy, uz, un;
+};
+
+/// The inputs of lanes i .. i + W - 1 from a task's column arrays (side c: corners at c, side d:
+/// at d; sh: the shared arrays).
 template <class O, class T>
-TOPOCOORDS_SIMD_INLINE typename O::M pair_lanes(const T* TOPOCOORDS_RESTRICT c,
-                                               const T* TOPOCOORDS_RESTRICT d,
-                                               const T* TOPOCOORDS_RESTRICT sh,
-                                               const ColumnSegment<T>& seg, std::ptrdiff_t i,
-                                               bool alt, typename O::V* value,
-                                               typename O::M* hard) {
-  using V = typename O::V;
-  using M = typename O::M;
-  using K = WritheKernelTraits<T>;
+TOPOCOORDS_SIMD_INLINE PairInputs<O> load_pair_inputs(const T* TOPOCOORDS_RESTRICT c,
+                                                     const T* TOPOCOORDS_RESTRICT d,
+                                                     const T* TOPOCOORDS_RESTRICT sh,
+                                                     std::ptrdiff_t i) {
   using L = ColumnLayout<T>;
   constexpr std::ptrdiff_t S = L::stride;
   const T* c0 = c + i;
   const T* d0 = d + i;
   const T* s0 = sh + i;
-  const V x00 = O::load(c0 + L::ex * S), y00 = O::load(c0 + L::ey * S), z00 = O::load(c0 + L::ez * S);
-  const V x10 = O::load(c0 + L::ex * S + 1), y10 = O::load(c0 + L::ey * S + 1);
-  const V z10 = O::load(c0 + L::ez * S + 1);
-  const V x11 = O::load(d0 + L::ex * S + 1), y11 = O::load(d0 + L::ey * S + 1);
-  const V z11 = O::load(d0 + L::ez * S + 1);
-  const V x01 = O::load(d0 + L::ex * S), y01 = O::load(d0 + L::ey * S), z01 = O::load(d0 + L::ez * S);
-  const V n00 = O::load(c0 + L::nrm * S), n10 = O::load(c0 + L::nrm * S + 1);
-  const V n11 = O::load(d0 + L::nrm * S + 1), n01 = O::load(d0 + L::nrm * S);
-  const V h0 = O::load(c0 + L::hor * S), h1 = O::load(d0 + L::hor * S);
-  const V v0 = O::load(s0 + L::ver * S), v1 = O::load(s0 + L::ver * S + 1);
+  PairInputs<O> in;
+  in.x00 = O::load(c0 + L::ex * S);
+  in.y00 = O::load(c0 + L::ey * S);
+  in.z00 = O::load(c0 + L::ez * S);
+  in.x10 = O::load(c0 + L::ex * S + 1);
+  in.y10 = O::load(c0 + L::ey * S + 1);
+  in.z10 = O::load(c0 + L::ez * S + 1);
+  in.x11 = O::load(d0 + L::ex * S + 1);
+  in.y11 = O::load(d0 + L::ey * S + 1);
+  in.z11 = O::load(d0 + L::ez * S + 1);
+  in.x01 = O::load(d0 + L::ex * S);
+  in.y01 = O::load(d0 + L::ey * S);
+  in.z01 = O::load(d0 + L::ez * S);
+  in.n00 = O::load(c0 + L::nrm * S);
+  in.n10 = O::load(c0 + L::nrm * S + 1);
+  in.n11 = O::load(d0 + L::nrm * S + 1);
+  in.n01 = O::load(d0 + L::nrm * S);
+  in.h0 = O::load(c0 + L::hor * S);
+  in.h1 = O::load(d0 + L::hor * S);
+  in.v0 = O::load(s0 + L::ver * S);
+  in.v1 = O::load(s0 + L::ver * S + 1);
+  in.ux = O::load(s0 + L::ux * S);
+  in.uy = O::load(s0 + L::uy * S);
+  in.uz = O::load(s0 + L::uz * S);
+  in.un = O::load(s0 + L::un * S);
+  return in;
+}
+
+/// The two-triangle formula, split along X00-X11 (alt = false) or X10-X01 (alt = true): writes T
+/// to *value and returns the risky-lane mask; *hard = the lanes that are risky because of a
+/// vanishing corner or a crossing decided by rounding (for the routing of the tiers).
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE typename O::M pair_formula(const PairInputs<O>& in,
+                                                 const ColumnSegment<T>& seg, bool alt,
+                                                 typename O::V* value, typename O::M* hard) {
+  using V = typename O::V;
+  using M = typename O::M;
+  using K = WritheKernelTraits<T>;
+  const V &x00 = in.x00, &y00 = in.y00, &z00 = in.z00, &x10 = in.x10, &y10 = in.y10,
+          &z10 = in.z10, &x11 = in.x11, &y11 = in.y11, &z11 = in.z11, &x01 = in.x01,
+          &y01 = in.y01, &z01 = in.z01;
+  const V &n00 = in.n00, &n10 = in.n10, &n11 = in.n11, &n01 = in.n01;
+  const V &h0 = in.h0, &h1 = in.h1, &v0 = in.v0, &v1 = in.v1;
   V d1, d2, m1, m2;
   if (!alt) {
     // Triangles (X00, X10, X11) and (X00, X11, X01); g = X00 . X11.
@@ -431,14 +507,13 @@ TOPOCOORDS_SIMD_INLINE typename O::M pair_lanes(const T* TOPOCOORDS_RESTRICT c,
   const M s3 = O::lt(nb, na);
   const V xm = O::select(s3, xb, xa), ym = O::select(s3, yb, ya), zm = O::select(s3, zb, za);
   const V nmin = O::min(na, nb);
-  const V ux = O::load(s0 + L::ux * S), uy = O::load(s0 + L::uy * S), uz = O::load(s0 + L::uz * S);
   const V vx = O::set1(seg.vx), vy = O::set1(seg.vy), vz = O::set1(seg.vz);
-  const V wx = O::fmsub(uy, vz, O::mul(uz, vy));
-  const V wy = O::fmsub(uz, vx, O::mul(ux, vz));
-  const V wz = O::fmsub(ux, vy, O::mul(uy, vx));
+  const V wx = O::fmsub(in.uy, vz, O::mul(in.uz, vy));
+  const V wy = O::fmsub(in.uz, vx, O::mul(in.ux, vz));
+  const V wz = O::fmsub(in.ux, vy, O::mul(in.uy, vx));
   const V nn = O::fmadd(zm, wz, O::fmadd(ym, wy, O::mul(xm, wx)));
   // Risky-lane test (WritheKernelTraits).
-  const V en = O::mul(nmin, O::mul(O::load(s0 + L::un * S), O::set1(seg.vn)));
+  const V en = O::mul(nmin, O::mul(in.un, O::set1(seg.vn)));
   const V s1e = O::add(m1, en), s2e = O::add(m2, en);
   const V nn2 = O::mul(nn, nn);
   const V k2 = O::set1(K::k2);
@@ -453,6 +528,17 @@ TOPOCOORDS_SIMD_INLINE typename O::M pair_lanes(const T* TOPOCOORDS_RESTRICT c,
   *value = O::mul(atan2_lanes<O, T>(y, x), O::set1(inv_2pi));
   *hard = O::m_or(tiny, side);
   return O::m_or(O::m_or(bad1, bad2), *hard);
+}
+
+/// pair_formula for lanes i .. i + W - 1 of a task's column arrays.
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE typename O::M pair_lanes(const T* TOPOCOORDS_RESTRICT c,
+                                               const T* TOPOCOORDS_RESTRICT d,
+                                               const T* TOPOCOORDS_RESTRICT sh,
+                                               const ColumnSegment<T>& seg, std::ptrdiff_t i,
+                                               bool alt, typename O::V* value,
+                                               typename O::M* hard) {
+  return pair_formula<O, T>(load_pair_inputs<O, T>(c, d, sh, i), seg, alt, value, hard);
 }
 
 /// One column of T: rows i < ni of the block against segment seg. Writes T to out[i] and
@@ -640,6 +726,161 @@ inline void stage_precise(WritheColumnScratch<T>& cs, const PreparedChains<T>& p
   }
 }
 
+/// Tiers 2-4 for the risky lanes `bits` of the vector starting at row i of a column (column
+/// arrays c, d, sh; rows of the block start at i0; the column's entries at col).
+template <class T, class Accurate>
+inline void route_risky_lanes(WritheColumnScratch<T>& cs, const PreparedChains<T>& pc,
+                              const T* c, const T* d, const T* sh, const ColumnSegment<T>& seg,
+                              std::ptrdiff_t i0, std::ptrdiff_t j, T* col, std::ptrdiff_t i,
+                              unsigned bits, const Accurate& accurate) {
+  while (bits != 0u) {
+    const std::ptrdiff_t r = i + simd::lowest_bit(bits);
+    bits &= bits - 1u;
+    if (pc.row_bad(i0 + r)) {
+      continue;
+    }
+    const LaneRoute route = alternate_lane<T>(c, d, sh, seg, r, &col[r]);
+    if (route == LaneRoute::alternate) {
+      ++cs.alternate;
+    } else if (route == LaneRoute::precise && precise_tier_enabled) {
+      stage_precise(cs, pc, i0 + r, j, &col[r], accurate);
+    } else {
+      col[r] = accurate(i0 + r, j);
+      ++cs.recomputed;
+    }
+  }
+}
+
+/// Segment j of chain 2.
+template <class T>
+inline ColumnSegment<T> column_segment(const PreparedChains<T>& pc, std::ptrdiff_t j) {
+  return {pc.vx[j], pc.vy[j], pc.vz[j], pc.vn[j]};
+}
+
+/// NaN for the entries of segments that touch a non-finite point (rows i < ni of the block).
+template <class T>
+inline void mark_non_finite(const PreparedChains<T>& pc, std::ptrdiff_t i0, std::ptrdiff_t j,
+                            std::ptrdiff_t ni, T* col) {
+  if (pc.col_bad(j)) {
+    std::fill_n(col, ni, std::numeric_limits<T>::quiet_NaN());
+  } else if (pc.any_bad1) {
+    for (std::ptrdiff_t i = 0; i < ni; ++i) {
+      if (pc.row_bad(i0 + i)) {
+        col[i] = std::numeric_limits<T>::quiet_NaN();
+      }
+    }
+  }
+}
+
+/// The corners of all rows (one vector: N1 <= W points) at point q, kept in registers: e = p - q,
+/// e1 = p_{+1} - q, |e|, |e_{+1}| and e . e1 — the values corner_pass stores for one vector.
+template <class O>
+struct RegisterSide {
+  typename O::V x, y, z, x1, y1, z1, n, n1, h;
+};
+
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE RegisterSide<O> register_side(const typename O::V* p, const typename O::V* p1,
+                                                     T qx, T qy, T qz) {
+  RegisterSide<O> r;
+  const typename O::V vx = O::set1(qx), vy = O::set1(qy), vz = O::set1(qz);
+  r.x = O::sub(p[0], vx);
+  r.y = O::sub(p[1], vy);
+  r.z = O::sub(p[2], vz);
+  r.x1 = O::sub(p1[0], vx);
+  r.y1 = O::sub(p1[1], vy);
+  r.z1 = O::sub(p1[2], vz);
+  r.n = O::sqrt(O::fmadd(r.z, r.z, O::fmadd(r.y, r.y, O::mul(r.x, r.x))));
+  r.n1 = O::shift1(r.n, r.n);  // lane W-1 (a padding row) is garbage
+  r.h = O::fmadd(r.z, r.z1, O::fmadd(r.y, r.y1, O::mul(r.x, r.x1)));
+  return r;
+}
+
+/// Writes a register side into side array block `dst` of a task's column arrays (for the tiers).
+template <class O, class T>
+TOPOCOORDS_SIMD_INLINE void spill_side(const RegisterSide<O>& r, T* dst) {
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t S = L::stride;
+  O::store(dst + L::ex * S, r.x);
+  O::store(dst + L::ey * S, r.y);
+  O::store(dst + L::ez * S, r.z);
+  O::store(dst + L::nrm * S, r.n);
+  O::store(dst + L::hor * S, r.h);
+}
+
+/// batched_writhe for chain 1 of at most W points (the per-frame sizes of characters): every
+/// column in registers, no per-column arrays, passes or calls; the same arithmetic as the
+/// array path, so the same bits. Risky lanes spill the column to the arrays for the tiers.
+template <class T, class Accurate>
+inline void small_writhe(const PreparedChains<T>& pc, std::ptrdiff_t n1, std::ptrdiff_t n2,
+                         bool self, T* out, std::ptrdiff_t ld, WritheColumnScratch<T>& cs,
+                         const Accurate& accurate) {
+  using O = KernelOps<T>;
+  using V = typename O::V;
+  using L = ColumnLayout<T>;
+  constexpr std::ptrdiff_t S = L::stride;
+  const std::ptrdiff_t j0 = self ? 2 : 0;
+  if (j0 >= n2) {
+    return;
+  }
+  const V p[3] = {O::load(pc.px), O::load(pc.py), O::load(pc.pz)};
+  const V p1[3] = {O::load(pc.px + 1), O::load(pc.py + 1), O::load(pc.pz + 1)};
+  PairInputs<O> in;
+  in.ux = O::load(pc.ux);
+  in.uy = O::load(pc.uy);
+  in.uz = O::load(pc.uz);
+  in.un = O::load(pc.un);
+  RegisterSide<O> cur = register_side<O, T>(p, p1, pc.qx[j0], pc.qy[j0], pc.qz[j0]);
+  for (std::ptrdiff_t j = j0; j < n2; ++j) {
+    const RegisterSide<O> nxt = register_side<O, T>(p, p1, pc.qx[j + 1], pc.qy[j + 1], pc.qz[j + 1]);
+    const V v0 = O::fmadd(cur.z, nxt.z, O::fmadd(cur.y, nxt.y, O::mul(cur.x, nxt.x)));
+    in.x00 = cur.x;
+    in.y00 = cur.y;
+    in.z00 = cur.z;
+    in.x10 = cur.x1;
+    in.y10 = cur.y1;
+    in.z10 = cur.z1;
+    in.x11 = nxt.x1;
+    in.y11 = nxt.y1;
+    in.z11 = nxt.z1;
+    in.x01 = nxt.x;
+    in.y01 = nxt.y;
+    in.z01 = nxt.z;
+    in.n00 = cur.n;
+    in.n10 = cur.n1;
+    in.n11 = nxt.n1;
+    in.n01 = nxt.n;
+    in.h0 = cur.h;
+    in.h1 = nxt.h;
+    in.v0 = v0;
+    in.v1 = O::shift1(v0, v0);
+    const ColumnSegment<T> seg = column_segment(pc, j);
+    const std::ptrdiff_t ni = self ? std::min(n1, j - 1) : n1;
+    T* col = out + j * ld;
+    V value;
+    typename O::M hard;
+    const unsigned bits =
+        O::bits(pair_formula<O, T>(in, seg, false, &value, &hard)) & ((1u << ni) - 1u);
+    O::store_first(col, value, static_cast<int>(ni));
+    if (bits != 0u && !pc.col_bad(j)) {
+      T* c = cs.side(0);
+      T* d = cs.side(1);
+      T* sh = cs.shared();
+      spill_side<O, T>(cur, c);
+      spill_side<O, T>(nxt, d);
+      O::store(sh + L::ver * S, v0);
+      O::store(sh + L::ux * S, in.ux);
+      O::store(sh + L::uy * S, in.uy);
+      O::store(sh + L::uz * S, in.uz);
+      O::store(sh + L::un * S, in.un);
+      route_risky_lanes(cs, pc, c, d, sh, seg, 0, j, col, 0, bits, accurate);
+    }
+    mark_non_finite(pc, 0, j, ni, col);
+    cur = nxt;
+  }
+  flush_precise(cs, accurate);
+}
+
 /// Copies chain 1's segment vectors of rows i0 .. i0 + cnt (whole vectors) into the shared
 /// arrays of a task's column scratch.
 template <class T>
@@ -677,6 +918,18 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
   const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
   const std::ptrdiff_t tasks = task_count(par, pairs, n2);
   ws.resize_tasks(tasks);
+  if (N1 <= KernelOps<T>::width && tasks == 1) {
+    WritheColumnScratch<T>& cs = ws.tasks[0];
+    cs.recomputed = 0;
+    cs.alternate = 0;
+    cs.precise = 0;
+    cs.staged = 0;
+    small_writhe(pc, n1, n2, self, out, ld, cs, accurate);
+    ws.last_recomputed = cs.recomputed;
+    ws.last_alternate = cs.alternate;
+    ws.last_precise = cs.precise;
+    return;
+  }
   constexpr std::ptrdiff_t B = WritheKernelTraits<T>::block;
   auto run = [&](std::ptrdiff_t t) {
     WritheColumnScratch<T>& cs = ws.tasks[static_cast<std::size_t>(t)];
@@ -705,46 +958,18 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
         corner_pass<T>(cnt, pc.px + i0, pc.py + i0, pc.pz + i0, pc.qx[j + 1], pc.qy[j + 1],
                        pc.qz[j + 1], d, c, sh);
         const std::ptrdiff_t ni = (self ? std::min(i1, j - 1) : i1) - i0;
-        ColumnSegment<T> seg;
-        seg.vx = pc.qx[j + 1] - pc.qx[j];
-        seg.vy = pc.qy[j + 1] - pc.qy[j];
-        seg.vz = pc.qz[j + 1] - pc.qz[j];
-        seg.vn = std::sqrt(seg.vx * seg.vx + seg.vy * seg.vy + seg.vz * seg.vz);
+        const ColumnSegment<T> seg = column_segment(pc, j);
         T* col = out + j * ld + i0;
         const std::ptrdiff_t nr = column_kernel<T>(ni, c, d, sh, seg, col, cs.risky_chunk.data(),
                                                    cs.risky_bits.data());
-        const bool col_bad = pc.col_bad(j);
-        if (nr > 0 && !col_bad) {
+        if (nr > 0 && !pc.col_bad(j)) {
           for (std::ptrdiff_t r = 0; r < nr; ++r) {
-            const std::ptrdiff_t base = cs.risky_chunk[static_cast<std::size_t>(r)];
-            unsigned bits = cs.risky_bits[static_cast<std::size_t>(r)];
-            while (bits != 0u) {
-              const std::ptrdiff_t i = base + simd::lowest_bit(bits);
-              bits &= bits - 1u;
-              if (pc.row_bad(i0 + i)) {
-                continue;
-              }
-              const LaneRoute route = alternate_lane<T>(c, d, sh, seg, i, &col[i]);
-              if (route == LaneRoute::alternate) {
-                ++cs.alternate;
-              } else if (route == LaneRoute::precise && precise_tier_enabled) {
-                stage_precise(cs, pc, i0 + i, j, &col[i], accurate);
-              } else {
-                col[i] = accurate(i0 + i, j);
-                ++cs.recomputed;
-              }
-            }
+            route_risky_lanes(cs, pc, c, d, sh, seg, i0, j, col,
+                              cs.risky_chunk[static_cast<std::size_t>(r)],
+                              cs.risky_bits[static_cast<std::size_t>(r)], accurate);
           }
         }
-        if (col_bad) {
-          std::fill_n(col, ni, std::numeric_limits<T>::quiet_NaN());
-        } else if (pc.any_bad1) {
-          for (std::ptrdiff_t i = 0; i < ni; ++i) {
-            if (pc.row_bad(i0 + i)) {
-              col[i] = std::numeric_limits<T>::quiet_NaN();
-            }
-          }
-        }
+        mark_non_finite(pc, i0, j, ni, col);
         cur = nxt;
       }
     }
