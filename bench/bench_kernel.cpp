@@ -4,7 +4,8 @@
 // same formula as a plain scalar per-pair loop over raw arrays (the way published linking-number
 // codes are written), used for the character-sized matrices. Counters: pairs/s (segment pairs
 // per second) and, for the batched kernel, risky = the fraction of pairs recomputed by the
-// scalar segment_gli, alt = the fraction evaluated with the other diagonal split. Every row is
+// scalar segment_gli, alt = the fraction evaluated with the other diagonal split, dd = the
+// fraction evaluated in double-double. Every row is
 // labelled with the compiler, instruction set and preset that built it (the kernel is compiled
 // with the user's flags: docs/performance.md has a table per flag set). Run:
 //   bench_kernel --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
@@ -180,6 +181,7 @@ void set_lane_counters(benchmark::State& state, const topocoords::WritheWorkspac
   state.counters["risky"] = double(ws.last_recomputed()) / pairs;
 #if TOPOCOORDS_BENCH_HAVE_PARALLEL
   state.counters["alt"] = double(ws.last_alternate()) / pairs;
+  state.counters["dd"] = double(ws.last_precise()) / pairs;
 #endif
 }
 

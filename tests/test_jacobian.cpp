@@ -16,7 +16,9 @@
 #include <limits>
 #include <random>
 
+#include "support/counting_new.hpp"
 #include "topocoords/jacobian.hpp"
+#include "topocoords/parallel.hpp"
 
 namespace {
 
@@ -369,4 +371,74 @@ TEST_CASE("writhe gradients: batched kernel equals segment_gli_gradient (double,
   const auto Gs = topocoords::writhe_matrix_gradients(Mat3X(std::ldexp(1.0, 300) * P1),
                                                       Mat3X(std::ldexp(1.0, 300) * P2));
   CHECK(Gs.g == std::ldexp(1.0, -300) * G.g);
+}
+
+TEST_CASE("writhe gradients: every size 1..14 x 1..14 equals segment_gli_gradient", "[jacobian]") {
+  // Vector tails are padded lanes with masked stores: every size, and nothing written outside.
+  std::mt19937_64 rng(28);
+  double worst = 0;
+  for (int n1 = 1; n1 <= 14; ++n1) {
+    for (int n2 = 1; n2 <= 14; ++n2) {
+      const Mat3X P1 = (n1 + n2) % 2 ? random_walk(rng, n1, 0.4) : random_points(rng, n1 + 1);
+      const Mat3X P2 = random_walk(rng, n2, 0.4);
+      topocoords::WritheWorkspace<double> ws;
+      topocoords::WritheGradients<double> G;
+      topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
+      REQUIRE(G.rows() == n1 * n2);
+      for (Eigen::Index j = 0; j < n2; ++j) {
+        for (Eigen::Index i = 0; i < n1; ++i) {
+          const Eigen::Matrix<double, 12, 1> g =
+              topocoords::segment_gli_gradient(P1.col(i), P1.col(i + 1), P2.col(j), P2.col(j + 1));
+          const Eigen::Matrix<double, 12, 1> b = G.g.row(i + n1 * j).transpose();
+          const double scale = std::max(1e-300, g.cwiseAbs().maxCoeff());
+          const double rel = (b - g).cwiseAbs().maxCoeff() / scale;
+          CAPTURE(n1, n2, i, j, rel);
+          CHECK(rel <= 1e-12);
+          worst = std::max(worst, rel);
+        }
+      }
+    }
+  }
+  WARN("gradients, sizes 1..14: max relative difference to segment_gli_gradient " << worst);
+}
+
+TEST_CASE("writhe gradients: the parallel path is bit-identical to the serial one",
+          "[jacobian][determinism][parallel]") {
+  std::mt19937_64 rng(29);
+  const Mat3X P1 = random_points(rng, 171), P2 = random_points(rng, 151);
+  const Mat3X P = random_points(rng, 160);
+  topocoords::WritheWorkspace<double> serial;
+  topocoords::WritheGradients<double> G0, S0;
+  topocoords::writhe_matrix_gradients_into(P1, P2, G0, serial);
+  REQUIRE(serial.last_recomputed() > 0);
+  topocoords::self_writhe_matrix_gradients_into(P, S0, serial);
+  for (int threads : {2, 3, 5}) {
+    topocoords::ParallelSettings par;
+    par.threads = threads;
+    par.min_pairs = 0;
+    topocoords::WritheWorkspace<double> ws;
+    ws.set_parallel(par);
+    topocoords::WritheGradients<double> G, S;
+    topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
+    topocoords::self_writhe_matrix_gradients_into(P, S, ws);
+    CAPTURE(threads);
+    CHECK((G.g.array() == G0.g.array()).all());
+    CHECK((S.g.array() == S0.g.array()).all());
+    CHECK(ws.last_recomputed() == serial.last_recomputed());
+  }
+}
+
+TEST_CASE("writhe gradients: no allocation once G and the workspace are warm", "[jacobian][alloc]") {
+  std::mt19937_64 rng(30);
+  const Mat3X P1 = random_points(rng, 60), P2 = random_walk(rng, 50, 0.3);
+  topocoords::WritheWorkspace<double> ws;
+  topocoords::WritheGradients<double> G, S;
+  topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
+  topocoords::self_writhe_matrix_gradients_into(P1, S, ws);
+  const long before = g_new_calls;
+  for (int k = 0; k < 3; ++k) {
+    topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
+    topocoords::self_writhe_matrix_gradients_into(P1, S, ws);
+  }
+  CHECK(g_new_calls - before == 0);
 }

@@ -12,10 +12,15 @@
 #include <unsupported/Eigen/AutoDiff>
 
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <random>
+#include <thread>
+#include <vector>
 
 #include "oracles/gli_reference.hpp"
+#include "support/counting_new.hpp"
+#include "topocoords/parallel.hpp"
 #include "topocoords/writhe.hpp"
 
 namespace {
@@ -78,7 +83,8 @@ struct Errors {
 };
 
 /// Compares writhe_matrix(P1, P2) entry by entry; reports the worst entries through CAPTURE.
-Errors compare_entries(const Mat3X& P1, const Mat3X& P2, const Eigen::MatrixXd& T) {
+template <class DT>
+Errors compare_entries(const Mat3X& P1, const Mat3X& P2, const Eigen::MatrixBase<DT>& T) {
   Errors e;
   REQUIRE(T.rows() == P1.cols() - 1);
   REQUIRE(T.cols() == P2.cols() - 1);
@@ -693,4 +699,283 @@ TEST_CASE("writhe_matrix: the same input gives bitwise the same matrix", "[writh
             .all());
   const Eigen::MatrixXd S1 = topocoords::self_writhe_matrix(P1);
   CHECK((topocoords::self_writhe_matrix(P1_copy).array() == S1.array()).all());
+}
+
+// ----- the batched kernel's building blocks and paths (detail/writhe_kernel.hpp) -----------
+
+TEST_CASE("writhe_matrix: every size 1..20 x 1..20 (vector tails, the register path)", "[writhe]") {
+  // The kernel pads the last vector of a column instead of running a scalar loop, and chains of
+  // at most one vector of points run in registers: every size against segment_gli and the
+  // reference, on chain-like and on densely crossing input (all fallback tiers).
+  std::mt19937_64 rng(30);
+  double worst = 0;
+  for (int n1 = 1; n1 <= 20; ++n1) {
+    for (int n2 = 1; n2 <= 20; ++n2) {
+      const Mat3X P1 = (n1 + n2) % 2 ? random_walk(rng, n1, 0.4) : random_points(rng, n1 + 1);
+      const Mat3X P2 = (n1 * n2) % 3 ? random_walk(rng, n2, 0.4) : random_points(rng, n2 + 1);
+      Eigen::MatrixXd big = Eigen::MatrixXd::Constant(n1 + 2, n2 + 1, -3.0);
+      topocoords::WritheWorkspace<double> ws;
+      topocoords::writhe_matrix_into(P1, P2, big.block(1, 0, n1, n2), ws);
+      const Errors e = compare_entries(P1, P2, big.block(1, 0, n1, n2));
+      CAPTURE(n1, n2, e.vs_ref, e.vs_gli);
+      CHECK(e.vs_ref <= kRefBar);
+      // Nothing outside the block is written (masked tail stores).
+      CHECK((big.row(0).array() == -3.0).all());
+      CHECK((big.row(n1 + 1).array() == -3.0).all());
+      CHECK((big.col(n2).array() == -3.0).all());
+      worst = std::max(worst, e.vs_ref);
+    }
+  }
+  for (int n = 1; n <= 20; ++n) {
+    const Mat3X P = n % 2 ? random_walk(rng, n, 0.5) : random_points(rng, n + 1);
+    const Eigen::MatrixXd S = self_writhe_matrix(P);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      for (Eigen::Index i = 0; i < n; ++i) {
+        CAPTURE(n, i, j);
+        if (std::abs(i - j) <= 1) {
+          CHECK(S(i, j) == 0.0);
+        } else {
+          CHECK(std::abs(S(i, j) - reference(P, std::min(i, j), P, std::max(i, j))) <= kRefBar);
+        }
+      }
+    }
+  }
+  WARN("sizes 1..20: max |T - reference| = " << worst);
+}
+
+TEST_CASE("writhe_matrix: endpoints near the other segment are accurate (double-double tier)",
+          "[writhe]") {
+  // An endpoint of one segment at a distance g of the other: ill-conditioned for the two-triangle
+  // formula in double for either split (and segment_gli's error grows like eps / g); the kernel
+  // evaluates these pairs in double-double and stays within 1e-15 of the reference down to
+  // g ~ 1e-13 of the segment lengths.
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> ud(-1, 1), u01(0, 1);
+  double worst = 0, worst_gli = 0;
+  std::ptrdiff_t precise = 0;
+  topocoords::WritheWorkspace<double> ws;
+  Eigen::MatrixXd T(1, 1);
+  for (int p = 0; p < 2000; ++p) {
+    Mat3X P1(3, 2), P2(3, 2);
+    P1.col(0) = Eigen::Vector3d(ud(rng), ud(rng), ud(rng));
+    P1.col(1) = Eigen::Vector3d(ud(rng), ud(rng), ud(rng));
+    // c near the point a + s (b - a), off the line by gap in a random perpendicular direction.
+    const Eigen::Vector3d a = P1.col(0), b = P1.col(1);
+    const double gap = std::pow(10.0, -1 - 11 * u01(rng));
+    Eigen::Vector3d r(ud(rng), ud(rng), ud(rng));
+    const Eigen::Vector3d perp = (b - a).cross(r).normalized();
+    P2.col(0) = a + u01(rng) * (b - a) + gap * perp;
+    P2.col(1) = Eigen::Vector3d(ud(rng), ud(rng), ud(rng));
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    precise += ws.last_precise();
+    const double ref = reference(P1, 0, P2, 0);
+    const double g = segment_gli(P1.col(0), P1.col(1), P2.col(0), P2.col(1));
+    CAPTURE(p, gap, T(0, 0), ref, g, ws.last_recomputed(), ws.last_precise());
+    CHECK(std::abs(T(0, 0) - ref) <= kRefBar);
+    worst = std::max(worst, std::abs(T(0, 0) - ref));
+    worst_gli = std::max(worst_gli, std::abs(g - ref));
+  }
+  CHECK(precise > 1000);
+  WARN("endpoint near a segment, gaps 1e-12 .. 1e-1: max |T - ref| = "
+       << worst << " (segment_gli: " << worst_gli << "), " << precise << " of 2000 in the dd tier");
+}
+
+TEST_CASE("writhe_matrix: lane tier fractions on dense random segments", "[writhe]") {
+  // Chain-like input stays on the fast path; random segments use every tier but segment_gli
+  // rarely. (The measured fractions are in docs/performance.md.)
+  std::mt19937_64 rng(32);
+  const Mat3X P1 = random_points(rng, 201), P2 = random_points(rng, 201);
+  topocoords::WritheWorkspace<double> ws;
+  Eigen::MatrixXd T(200, 200);
+  topocoords::writhe_matrix_into(P1, P2, T, ws);
+  const double pairs = 200.0 * 200.0;
+  CAPTURE(ws.last_alternate(), ws.last_precise(), ws.last_recomputed());
+  CHECK(static_cast<double>(ws.last_alternate()) / pairs > 0.002);
+  CHECK(static_cast<double>(ws.last_precise()) / pairs > 0.002);
+  CHECK(static_cast<double>(ws.last_recomputed()) / pairs < 0.001);
+  const Mat3X W1 = random_walk(rng, 200, 0.14), W2 = random_walk(rng, 200, 0.14);
+  topocoords::writhe_matrix_into(W1, W2, T, ws);
+  CHECK(ws.last_alternate() + ws.last_precise() + ws.last_recomputed() < 40);
+}
+
+namespace {
+/// A ParallelFor that runs the tasks on std::threads in reverse order and counts its calls.
+struct ReverseHook {
+  int calls = 0;
+  std::ptrdiff_t last_tasks = 0;
+  topocoords::ParallelFor make() {
+    return [this](std::ptrdiff_t tasks, const std::function<void(std::ptrdiff_t)>& task) {
+      ++calls;
+      last_tasks = tasks;
+      std::vector<std::thread> pool;
+      for (std::ptrdiff_t t = tasks - 1; t >= 1; --t) {
+        pool.emplace_back(task, t);
+      }
+      task(0);
+      for (std::thread& th : pool) {
+        th.join();
+      }
+    };
+  }
+};
+}  // namespace
+
+TEST_CASE("writhe_matrix: the parallel path is bit-identical to the serial one",
+          "[writhe][determinism][parallel]") {
+  std::mt19937_64 rng(33);
+  // Densely crossing input: every tier fires, in several tasks; sizes that are not multiples of
+  // a block or a vector.
+  const Mat3X P1 = random_points(rng, 301), P2 = random_points(rng, 258);
+  const Mat3X P = random_points(rng, 290);
+  topocoords::WritheWorkspace<double> serial;
+  Eigen::MatrixXd T0(300, 257), S0(289, 289);
+  topocoords::writhe_matrix_into(P1, P2, T0, serial);
+  const std::ptrdiff_t fallback0 =
+      serial.last_recomputed() + serial.last_alternate() + serial.last_precise();
+  topocoords::self_writhe_matrix_into(P, S0, serial);
+  REQUIRE(fallback0 > 0);
+  ReverseHook hook;
+  for (int threads : {2, 3, 7, 0}) {
+    for (bool custom : {false, true}) {
+      topocoords::ParallelSettings par;
+      par.threads = threads;
+      par.min_pairs = 0;
+      if (custom) {
+        par.parallel_for = hook.make();
+      }
+      topocoords::WritheWorkspace<double> ws;
+      ws.set_parallel(par);
+      Eigen::MatrixXd T(300, 257), S(289, 289);
+      topocoords::writhe_matrix_into(P1, P2, T, ws);
+      CAPTURE(threads, custom);
+      CHECK((T.array() == T0.array()).all());
+      CHECK(ws.last_recomputed() + ws.last_alternate() + ws.last_precise() == fallback0);
+      topocoords::self_writhe_matrix_into(P, S, ws);
+      CHECK((S.array() == S0.array()).all());
+      if (custom && threads > 1) {
+        CHECK(hook.last_tasks == threads);
+      }
+    }
+  }
+  CHECK(hook.calls >= 6);
+  // Below min_pairs the hook is not called.
+  topocoords::ParallelSettings par;
+  par.threads = 4;
+  par.parallel_for = hook.make();
+  topocoords::WritheWorkspace<double> ws;
+  ws.set_parallel(par);
+  const int calls = hook.calls;
+  Eigen::MatrixXd T(300, 257);
+  topocoords::writhe_matrix_into(P1, P2, T, ws);
+  CHECK(hook.calls == calls);
+  CHECK((T.array() == T0.array()).all());
+  // float too.
+  const Eigen::Matrix3Xf F1 = P1.cast<float>(), F2 = P2.cast<float>();
+  topocoords::WritheWorkspace<float> wf, wf2;
+  Eigen::MatrixXf A(300, 257), B(300, 257);
+  topocoords::writhe_matrix_into(F1, F2, A, wf);
+  topocoords::ParallelSettings pf;
+  pf.threads = 3;
+  pf.min_pairs = 0;
+  wf2.set_parallel(pf);
+  topocoords::writhe_matrix_into(F1, F2, B, wf2);
+  CHECK((A.array() == B.array()).all());
+}
+
+TEST_CASE("writhe_matrix_into: no allocation once the workspace is warm", "[writhe][alloc]") {
+  std::mt19937_64 rng(34);
+  const Mat3X P1 = random_points(rng, 300), P2 = random_walk(rng, 260, 0.2);
+  const Mat3X A = random_walk(rng, 7, 0.3), B = random_walk(rng, 7, 0.3);
+  topocoords::WritheWorkspace<double> ws;
+  Eigen::MatrixXd T(299, 260), S(299, 299), t(7, 7);
+  topocoords::writhe_matrix_into(P1, P2, T, ws);  // warm-up: the largest sizes
+  topocoords::self_writhe_matrix_into(P1, S, ws);
+  const long before = g_new_calls;
+  for (int k = 0; k < 3; ++k) {
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    topocoords::self_writhe_matrix_into(P1, S, ws);
+    topocoords::writhe_matrix_into(A, B, t, ws);  // the register path
+    topocoords::writhe_matrix_into(P2.leftCols(50), P1.leftCols(40), T.topLeftCorner(49, 39), ws);
+  }
+  CHECK(g_new_calls - before == 0);
+  CHECK(ws.last_alternate() + ws.last_precise() + ws.last_recomputed() >= 0);
+}
+
+TEST_CASE("kernel building blocks: atan2 on every SIMD width, pair arithmetic, power-of-two scale",
+          "[writhe][kernel]") {
+  using topocoords::detail::atan2_lanes;
+  std::mt19937_64 rng(35);
+  std::uniform_real_distribution<double> ud(-1, 1), ue(-30, 30);
+  // atan2 against long double's, in units of the double ulp of pi (the reduction's scale) and
+  // relative to |atan2| for small angles.
+  using O = topocoords::detail::KernelOps<double>;
+  using O1 = topocoords::detail::simd::Ops1<double>;
+  constexpr int W = O::width;
+  double worst_abs = 0, worst_rel = 0;
+  for (int k = 0; k < 20000; ++k) {
+    alignas(64) double y[W], x[W], r[W];
+    for (int l = 0; l < W; ++l) {
+      y[l] = ud(rng) * std::pow(2.0, ue(rng));
+      x[l] = ud(rng) * std::pow(2.0, ue(rng));
+      if (k % 7 == 0) {
+        x[l] = (l % 2 ? 1 : -1) * std::abs(y[l]);  // |y| == |x|
+      }
+    }
+    O::store(r, atan2_lanes<O, double>(O::load(y), O::load(x)));
+    for (int l = 0; l < W; ++l) {
+      const long double ref = std::atan2(static_cast<long double>(y[l]), static_cast<long double>(x[l]));
+      const double one = atan2_lanes<O1, double>(O1::set1(y[l]), O1::set1(x[l])).v;
+      const double err = static_cast<double>(std::abs(static_cast<long double>(r[l]) - ref));
+      worst_abs = std::max(worst_abs, err / (kEps * kPi));
+      if (std::abs(ref) < 0.5) {
+        worst_rel = std::max(worst_rel, err / (kEps * static_cast<double>(std::abs(ref))));
+      }
+      CAPTURE(y[l], x[l], r[l], one);
+      CHECK(std::abs(one - r[l]) <= 2 * kEps * kPi);  // the scalar lane, fused or not
+    }
+  }
+  CAPTURE(worst_abs, worst_rel);
+  CHECK(worst_abs <= 1.0);
+  CHECK(worst_rel <= 3.0);
+  WARN("atan2_lanes (width " << W << "): max error " << worst_abs << " ulp(pi), "
+                             << worst_rel << " eps relative below 0.5");
+  alignas(64) double zy[W] = {}, zx[W] = {}, zr[W];
+  for (int l = 0; l < W; ++l) {
+    zy[l] = l % 2 ? -0.0 : 0.0;
+    zx[l] = l % 3 ? -0.0 : 0.0;
+  }
+  O::store(zr, atan2_lanes<O, double>(O::load(zy), O::load(zx)));
+  for (int l = 0; l < W; ++l) {
+    CHECK(zr[l] == 0.0);
+  }
+  // Pair arithmetic: TwoProduct and TwoSum are exact, the pair sqrt is accurate to ~eps^2.
+  namespace dd = topocoords::detail::dd;
+  for (int k = 0; k < 2000; ++k) {
+    const double a = ud(rng) * std::pow(2.0, ue(rng)), b = ud(rng) * std::pow(2.0, ue(rng));
+    const auto p = dd::two_prod<O1, double>(O1::set1(a), O1::set1(b));
+    const auto s = dd::two_sum<O1>(O1::set1(a), O1::set1(b));
+    const auto ps = dd::two_prod<O, double>(O::set1(a), O::set1(b));
+    alignas(64) double hi[W], lo[W];
+    O::store(hi, ps.hi);
+    O::store(lo, ps.lo);
+    const long double exact = static_cast<long double>(a) * static_cast<long double>(b);
+    CHECK(static_cast<long double>(p.hi.v) + static_cast<long double>(p.lo.v) == exact);
+    CHECK(static_cast<long double>(hi[0]) + static_cast<long double>(lo[0]) == exact);
+    CHECK(static_cast<long double>(s.hi.v) + static_cast<long double>(s.lo.v) ==
+          static_cast<long double>(a) + static_cast<long double>(b));
+    const dd::Pair<O1> x{O1::set1(std::abs(a)), O1::set1(0.0)};
+    const auto r = dd::sqrt<O1, double>(x);
+    const long double root = std::sqrt(static_cast<long double>(std::abs(a)));
+    CHECK(std::abs(static_cast<long double>(r.hi.v) + static_cast<long double>(r.lo.v) - root) <=
+          4 * std::numeric_limits<long double>::epsilon() * root);
+  }
+  // power_of_two_scale == prescale_factor (gli_kernel.hpp), for normal and subnormal m.
+  for (double m : {1.0, 0.75, 0.5, 0.4999, 3.0, 1e-300, 5e-324, 1e-310, 1e300, 1.7e308, 2.3e-308}) {
+    CAPTURE(m);
+    CHECK(topocoords::detail::power_of_two_scale(m) == topocoords::detail::prescale_factor(m));
+  }
+  for (float m : {1.0f, 0.3f, 1e-38f, 1e-44f, 3e38f, 7.0f}) {
+    CAPTURE(m);
+    CHECK(topocoords::detail::power_of_two_scale(m) == topocoords::detail::prescale_factor(m));
+  }
 }
