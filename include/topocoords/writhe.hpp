@@ -34,6 +34,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cstddef>
 #include <limits>
 #include <type_traits>
@@ -166,15 +167,25 @@ inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, Wri
       }
     }
   }
-  // Diagonal and first off-diagonals (neighbours share a point): exactly 0. Mirror the rest.
+  // Diagonal and first off-diagonals (neighbours share a point): exactly 0. Mirror the rest, in
+  // square tiles (a column-by-column mirror writes rows: one cache line per entry).
   for (Eigen::Index j = 0; j < n; ++j) {
     out(j, j) = S(0);
     if (j + 1 < n) {
       out(j, j + 1) = S(0);
       out(j + 1, j) = S(0);
     }
-    for (Eigen::Index i = 0; i + 1 < j; ++i) {
-      out(j, i) = out(i, j);
+  }
+  constexpr Eigen::Index tile = 32;
+  for (Eigen::Index j0 = 0; j0 < n; j0 += tile) {
+    const Eigen::Index j1 = std::min(n, j0 + tile);
+    for (Eigen::Index i0 = 0; i0 <= j0; i0 += tile) {
+      const Eigen::Index i1 = std::min(n, i0 + tile);
+      for (Eigen::Index i = i0; i < i1; ++i) {
+        for (Eigen::Index j = std::max(j0, i + 2); j < j1; ++j) {
+          out(j, i) = out(i, j);  // row j of column i (contiguous in j) from column j
+        }
+      }
     }
   }
 }
