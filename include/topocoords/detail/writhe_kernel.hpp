@@ -684,9 +684,11 @@ inline void flush_precise(WritheColumnScratch<T>& cs, const Accurate& accurate) 
   if (n == 0) {
     return;
   }
-  for (int q = 0; q < 12; ++q) {
-    for (int k = n; k < W; ++k) {
-      cs.stage[q][k] = cs.stage[q][0];
+  if constexpr (W > 1) {
+    for (int q = 0; q < 12; ++q) {
+      for (int k = n; k < W; ++k) {
+        cs.stage[q][k] = cs.stage[q][0];
+      }
     }
   }
   typename O::V value;
