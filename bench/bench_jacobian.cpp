@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <random>
+#include <string>
 
 #include "topocoords/jacobian.hpp"
 
@@ -46,9 +47,37 @@ Eigen::MatrixXd random_matrix(std::uint64_t seed, Eigen::Index rows, Eigen::Inde
   return M;
 }
 
+#define TOPOCOORDS_BENCH_STR2(x) #x
+#define TOPOCOORDS_BENCH_STR(x) TOPOCOORDS_BENCH_STR2(x)
+
+/// The preset (-DTOPOCOORDS_BENCH_PRESET=name, CMakePresets.json), compiler and instruction set.
+std::string build_label() {
+#if defined(TOPOCOORDS_BENCH_PRESET)
+  std::string s = TOPOCOORDS_BENCH_STR(TOPOCOORDS_BENCH_PRESET);
+#else
+  std::string s = "no-preset";
+#endif
+#if defined(__clang__)
+  s += " clang-" + std::to_string(__clang_major__);
+#elif defined(__GNUC__)
+  s += " gcc-" + std::to_string(__GNUC__);
+#endif
+#if defined(__AVX512F__)
+  s += " avx512";
+#elif defined(__AVX2__)
+  s += " avx2";
+#elif defined(__SSE2__)
+  s += " sse2";
+#else
+  s += " generic";
+#endif
+  return s;
+}
+
 void set_pair_rate(benchmark::State& state, double pairs_per_iteration) {
   state.counters["pairs/s"] = benchmark::Counter(
       pairs_per_iteration * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.SetLabel(build_label());
 }
 
 void BM_writhe_matrix_gradients(benchmark::State& state) {
@@ -62,7 +91,26 @@ void BM_writhe_matrix_gradients(benchmark::State& state) {
   }
   set_pair_rate(state, double(n) * n);
 }
-BENCHMARK(BM_writhe_matrix_gradients)->Arg(16)->Arg(64)->Arg(256)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_writhe_matrix_gradients)
+    ->Arg(8)
+    ->Arg(16)
+    ->Arg(64)
+    ->Arg(256)
+    ->Unit(benchmark::kMicrosecond);
+
+/// Self-writhe gradients (the upper triangle computed, the rest mirrored); n*n entries per call.
+void BM_self_writhe_matrix_gradients(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const auto P = random_walk(5, n);
+  topocoords::WritheWorkspace<double> ws;
+  topocoords::WritheGradients<double> G;
+  for (auto _ : state) {
+    topocoords::self_writhe_matrix_gradients_into(P, G, ws);
+    benchmark::DoNotOptimize(G.g.data());
+  }
+  set_pair_rate(state, double(n) * n);
+}
+BENCHMARK(BM_self_writhe_matrix_gradients)->Arg(64)->Arg(256)->Unit(benchmark::kMicrosecond);
 
 void BM_writhe_matrix_jacobian_dense(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
