@@ -388,8 +388,8 @@ struct Ops512d {
   static TOPOCOORDS_SIMD_INLINE V div(V a, V b) { return _mm512_div_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V fmadd(V a, V b, V c) { return _mm512_fmadd_pd(a, b, c); }
   static TOPOCOORDS_SIMD_INLINE V fmsub(V a, V b, V c) { return _mm512_fmsub_pd(a, b, c); }
-  // Masked forms of sqrt / min / max: gcc 12's plain ones trip -Wmaybe-uninitialized (they pass
-  // _mm512_undefined_pd as the unused source).
+  // Masked forms of sqrt / min / max / alignr: gcc 12's plain ones trip -Wmaybe-uninitialized
+  // (they pass _mm512_undefined_pd as the unused source).
   static TOPOCOORDS_SIMD_INLINE V sqrt(V a) {
     return _mm512_mask_sqrt_pd(a, static_cast<__mmask8>(0xFF), a);
   }
@@ -420,8 +420,9 @@ struct Ops512d {
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return _mm512_mask_blend_pd(m, b, a); }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
   static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
+    const __m512i lo = _mm512_castpd_si512(a);
     return _mm512_castsi512_pd(
-        _mm512_alignr_epi64(_mm512_castpd_si512(next), _mm512_castpd_si512(a), 1));
+        _mm512_mask_alignr_epi64(lo, static_cast<__mmask8>(0xFF), _mm512_castpd_si512(next), lo, 1));
   }
 };
 
@@ -472,8 +473,9 @@ struct Ops512f {
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) { return _mm512_mask_blend_ps(m, b, a); }
   static TOPOCOORDS_SIMD_INLINE unsigned bits(M m) { return static_cast<unsigned>(m); }
   static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
-    return _mm512_castsi512_ps(
-        _mm512_alignr_epi32(_mm512_castps_si512(next), _mm512_castps_si512(a), 1));
+    const __m512i lo = _mm512_castps_si512(a);
+    return _mm512_castsi512_ps(_mm512_mask_alignr_epi32(lo, static_cast<__mmask16>(0xFFFF),
+                                                        _mm512_castps_si512(next), lo, 1));
   }
 };
 #endif

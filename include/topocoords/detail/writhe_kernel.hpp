@@ -224,6 +224,17 @@ inline T power_of_two_scale(T m) {
 /// Copies a 3 x N point matrix into x, y, z (unscaled), marks non-finite points in bad and
 /// replaces them by 0; returns the largest finite |coordinate| and sets any_bad. (bad is only
 /// written when a point is non-finite: PreparedChains reads it only then.)
+/// True for a column-major 3 x N matrix stored contiguously (Matrix3Xd, Map of one, ...).
+template <class D>
+inline bool dense_3xN(const Eigen::MatrixBase<D>& P) {
+  if constexpr ((D::Flags & Eigen::DirectAccessBit) != 0 && (D::Flags & Eigen::RowMajorBit) == 0) {
+    return P.rows() == 3 && P.derived().innerStride() == 1 && P.derived().outerStride() == 3;
+  } else {
+    static_cast<void>(P);
+    return false;
+  }
+}
+
 template <class T, class D>
 inline T load_points(const Eigen::MatrixBase<D>& P, T* TOPOCOORDS_RESTRICT x,
                      T* TOPOCOORDS_RESTRICT y, T* TOPOCOORDS_RESTRICT z,
@@ -232,16 +243,54 @@ inline T load_points(const Eigen::MatrixBase<D>& P, T* TOPOCOORDS_RESTRICT x,
   // x - x is 0 for finite x and NaN for inf / NaN; the sum stays NaN once it is.
   T probe = T(0);
   const Eigen::Index n = P.cols();
-  for (Eigen::Index k = 0; k < n; ++k) {
-    const T a = P.coeff(0, k), b = P.coeff(1, k), c = P.coeff(2, k);
-    probe += (a - a) + (b - b) + (c - c);
-    x[k] = a;
-    y[k] = b;
-    z[k] = c;
-    const T aa = std::abs(a), ab = std::abs(b), ac = std::abs(c);
-    const T mk = aa < ab ? ab : aa;
-    const T ml = mk < ac ? ac : mk;
-    m = m < ml ? ml : m;
+  bool done = false;
+  if constexpr ((D::Flags & Eigen::DirectAccessBit) != 0) {
+    if (dense_3xN(P)) {
+      // The 3N coordinates as one array: the finite test and the largest |coordinate| by
+      // vectors, then the copy into x, y, z.
+      using O = KernelOps<T>;
+      constexpr std::ptrdiff_t W = O::width;
+      const T* d = P.derived().data();
+      const std::ptrdiff_t len = 3 * n;
+      typename O::V vp = O::set1(T(0)), vm = O::set1(T(0));
+      std::ptrdiff_t k = 0;
+      for (; k + W <= len; k += W) {
+        const typename O::V v = O::load(d + k);
+        vp = O::add(vp, O::sub(v, v));
+        vm = O::max(vm, O::abs(v));
+      }
+      alignas(64) T lp[W], lm[W];
+      O::store(lp, vp);
+      O::store(lm, vm);
+      for (std::ptrdiff_t l = 0; l < W; ++l) {
+        probe += lp[l];
+        m = m < lm[l] ? lm[l] : m;
+      }
+      for (; k < len; ++k) {
+        probe += d[k] - d[k];
+        const T a = std::abs(d[k]);
+        m = m < a ? a : m;
+      }
+      for (Eigen::Index c = 0; c < n; ++c) {
+        x[c] = d[3 * c];
+        y[c] = d[3 * c + 1];
+        z[c] = d[3 * c + 2];
+      }
+      done = true;
+    }
+  }
+  if (!done) {
+    for (Eigen::Index k = 0; k < n; ++k) {
+      const T a = P.coeff(0, k), b = P.coeff(1, k), c = P.coeff(2, k);
+      probe += (a - a) + (b - b) + (c - c);
+      x[k] = a;
+      y[k] = b;
+      z[k] = c;
+      const T aa = std::abs(a), ab = std::abs(b), ac = std::abs(c);
+      const T mk = aa < ab ? ab : aa;
+      const T ml = mk < ac ? ac : mk;
+      m = m < ml ? ml : m;
+    }
   }
   any_bad = !(probe == T(0));
   if (!any_bad) {
