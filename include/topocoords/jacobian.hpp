@@ -245,11 +245,22 @@ inline void self_writhe_matrix_gradients_into(const Eigen::MatrixBase<D>& P,
       }
     }
   }
-  for (Eigen::Index j = 2; j < n; ++j) {
-    for (Eigen::Index i = 0; i + 1 < j; ++i) {
-      const Eigen::Index r = i + n * j, rt = j + n * i;
-      for (int k = 0; k < 12; ++k) {
-        G.g(rt, (k + 6) % 12) = G.g(r, k);  // (a,b,c,d) -> (c,d,a,b)
+  // Row (j, i) is row (i, j) with (a,b,c,d) -> (c,d,a,b): gradient column k of the pairs, seen
+  // as an n x n matrix, is transposed into column (k + 6) % 12, in square tiles (row by row the
+  // copy touches 12 cache lines per entry).
+  constexpr Eigen::Index tile = 32;
+  for (int k = 0; k < 12; ++k) {
+    const S* src = G.g.data() + k * G.g.rows();
+    S* dst = G.g.data() + ((k + 6) % 12) * G.g.rows();
+    for (Eigen::Index j0 = 0; j0 < n; j0 += tile) {
+      const Eigen::Index j1 = std::min(n, j0 + tile);
+      for (Eigen::Index i0 = 0; i0 <= j0; i0 += tile) {
+        const Eigen::Index i1 = std::min(n, i0 + tile);
+        for (Eigen::Index i = i0; i < i1; ++i) {
+          for (Eigen::Index j = std::max(j0, i + 2); j < j1; ++j) {
+            dst[j + n * i] = src[i + n * j];
+          }
+        }
       }
     }
   }
