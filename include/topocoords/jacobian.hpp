@@ -40,6 +40,7 @@
 #include <limits>
 #include <utility>
 
+#include "topocoords/detail/first_touch.hpp"
 #include "topocoords/detail/writhe_gradient_kernel.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
@@ -85,7 +86,11 @@ inline void resize_gradients(WritheGradients<S>& G, Eigen::Index n1, Eigen::Inde
   G.n2 = n2;
   G.second_offset = offset;
   G.num_points = points;
+  const S* before = G.g.data();
   G.g.resize(n1 * n2, 12);  // no allocation when the size is unchanged
+  if (G.g.data() != before) {
+    advise_fresh_allocation(G.g.data(), sizeof(S) * static_cast<std::size_t>(G.g.size()));
+  }
 }
 
 template <class S>

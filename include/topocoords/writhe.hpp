@@ -39,6 +39,7 @@
 #include <limits>
 #include <type_traits>
 
+#include "topocoords/detail/first_touch.hpp"
 #include "topocoords/detail/numeric.hpp"
 #include "topocoords/detail/writhe_kernel.hpp"
 #include "topocoords/ensure.hpp"
@@ -238,6 +239,7 @@ inline WritheMatrix<typename D1::Scalar> writhe_matrix(const Eigen::MatrixBase<D
     return WritheMatrix<S>();
   }
   WritheMatrix<S> T(P1.cols() - 1, P2.cols() - 1);
+  detail::advise_fresh_allocation(T.data(), sizeof(S) * static_cast<std::size_t>(T.size()));
   detail::WritheScratch<S> ws;
   detail::writhe_matrix_impl<S>(P1, P2, T, ws, ParallelSettings::serial());
   return T;
@@ -273,6 +275,7 @@ inline WritheMatrix<typename D::Scalar> self_writhe_matrix(const Eigen::MatrixBa
     return WritheMatrix<S>();
   }
   WritheMatrix<S> T(P.cols() - 1, P.cols() - 1);
+  detail::advise_fresh_allocation(T.data(), sizeof(S) * static_cast<std::size_t>(T.size()));
   detail::WritheScratch<S> ws;
   detail::self_writhe_matrix_impl<S>(P, T, ws, ParallelSettings::serial());
   return T;
