@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <random>
 #include <string>
 #include <vector>
@@ -336,12 +337,12 @@ BENCHMARK(BM_writhe_matrix_scalar_loop)->Arg(1000)->Unit(benchmark::kMicrosecond
 
 // ----- character-sized matrices: an arm of N points against a torso of N points, 256 frames --
 
-constexpr int kFrames = 256;
+constexpr std::size_t kFrames = 256;
 
 /// 256 different (arm, torso) pairs of N points each: short walks of step 0.3 in the unit box.
 std::vector<Eigen::Matrix3Xd> small_chains(std::uint64_t seed, int points) {
   std::vector<Eigen::Matrix3Xd> out;
-  for (int f = 0; f < 2 * kFrames; ++f) {
+  for (std::size_t f = 0; f < 2 * kFrames; ++f) {
     out.push_back(random_walk<double>(seed + 17 * static_cast<std::uint64_t>(f), points - 1, 0.3));
   }
   return out;
@@ -355,13 +356,13 @@ void BM_small_writhe_matrix(benchmark::State& state) {
   Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
   for (auto _ : state) {
     double acc = 0;
-    for (int f = 0; f < kFrames; ++f) {
+    for (std::size_t f = 0; f < kFrames; ++f) {
       topocoords::writhe_matrix_into(chains[2 * f], chains[2 * f + 1], T, ws);
       acc += T(0, 0);
     }
     benchmark::DoNotOptimize(acc);
   }
-  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+  set_pair_rate(state, static_cast<double>(kFrames) * (N - 1) * (N - 1));
 }
 BENCHMARK(BM_small_writhe_matrix)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
 
@@ -372,7 +373,7 @@ void BM_small_plain_loop(benchmark::State& state) {
   Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
   for (auto _ : state) {
     double acc = 0;
-    for (int f = 0; f < kFrames; ++f) {
+    for (std::size_t f = 0; f < kFrames; ++f) {
       const double* p = chains[2 * f].data();
       const double* q = chains[2 * f + 1].data();
       for (int j = 0; j + 1 < N; ++j) {
@@ -384,7 +385,7 @@ void BM_small_plain_loop(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(acc);
   }
-  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+  set_pair_rate(state, static_cast<double>(kFrames) * (N - 1) * (N - 1));
 }
 BENCHMARK(BM_small_plain_loop)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
 
@@ -395,7 +396,7 @@ void BM_small_segment_gli_loop(benchmark::State& state) {
   Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
   for (auto _ : state) {
     double acc = 0;
-    for (int f = 0; f < kFrames; ++f) {
+    for (std::size_t f = 0; f < kFrames; ++f) {
       const Eigen::Matrix3Xd& P = chains[2 * f];
       const Eigen::Matrix3Xd& Q = chains[2 * f + 1];
       for (int j = 0; j + 1 < N; ++j) {
@@ -407,7 +408,7 @@ void BM_small_segment_gli_loop(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(acc);
   }
-  set_pair_rate(state, double(kFrames) * (N - 1) * (N - 1));
+  set_pair_rate(state, static_cast<double>(kFrames) * (N - 1) * (N - 1));
 }
 BENCHMARK(BM_small_segment_gli_loop)->Arg(8)->Unit(benchmark::kMicrosecond);
 
