@@ -17,14 +17,15 @@
 // (detail/writhe_kernel.hpp; SSE2, AVX, AVX-512 or plain scalar code, whatever the compiler
 // flags enable) computes whole columns of T with a two-triangle solid-angle formula. Pairs that
 // are ill-conditioned for it are evaluated with the other diagonal split when that one is
-// well-conditioned, else handed to segment_gli. The pairs it keeps are within 1e-15 of the
-// exact GLI (double; about 3 float eps in float; relative 1e-12 for far pairs), the others are
-// segment_gli's values, so every entry agrees with segment_gli within the accuracy bar of
-// gli.hpp, and is exactly 0 where segment_gli is 0 because of a shared or coincident point
+// well-conditioned, else (an endpoint near the other segment) with the same formula in
+// double-double, else (shared or vanishing corners, crossings decided by rounding) by
+// segment_gli. Entries are within ~1e-15 of the exact GLI (double; a few float eps in float;
+// relative 1e-12 for far pairs) except those taken from segment_gli, which carry its accuracy
+// (gli.hpp), and are exactly 0 where segment_gli is 0 because of a shared or coincident point
 // (pairs that segment_gli sets to 0 for being exactly coplanar or parallel come out as 0 or
 // within a few eps of it). Scaling all points by a power of two gives bit-identical results.
 // Other scalar types (long double, Eigen::AutoDiffScalar, ...) call segment_gli for every
-// pair. docs/performance.md has the measured errors and rates per compiler flag set.
+// pair. docs/math.md §7 has the method, docs/performance.md the rates per compiler flag set.
 //
 // The *_into variants write into caller-owned storage and keep their scratch in a
 // WritheWorkspace: once the workspace has seen the largest chain sizes they do not allocate
