@@ -27,6 +27,7 @@ option(TOPOCOORDS_BUILD_EXAMPLES "Build the examples" ${_tc_top_level})
 option(TOPOCOORDS_INSTALL "Generate the install target" ${_tc_top_level})
 option(TOPOCOORDS_WARNINGS_AS_ERRORS "Treat warnings as errors in the project's own targets" OFF)
 option(TOPOCOORDS_BUILD_FUZZERS "Build the libFuzzer targets (clang only)" OFF)
+option(TOPOCOORDS_CLANG_TIDY "Run clang-tidy on the headers through tests/tidy (clang-tidy-14)" OFF)
 
 include(GNUInstallDirs)
 
@@ -68,6 +69,11 @@ if(TOPOCOORDS_BUILD_EXAMPLES)
 endif()
 if(TOPOCOORDS_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)
+endif()
+# clang-tidy on the headers (preset "tidy"): one translation unit that instantiates them, the
+# checks of .clang-tidy, warnings as errors.
+if(TOPOCOORDS_CLANG_TIDY)
+  add_subdirectory(tests/tidy)
 endif()
 
 if(TOPOCOORDS_INSTALL)

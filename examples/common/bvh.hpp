@@ -727,7 +727,7 @@ inline bool bvh_scale_to_height(BvhClip& clip, double height, Eigen::Index frame
   return bvh_scale(clip, height / current);
 }
 
-/// The rotation from BVH's Y-up world to the library's Z-up world (docs/chain.md: z up, x
+/// The rotation from BVH's Y-up world to the library's Z-up world (docs/kinematics.md: z up, x
 /// forward, y left): +90 degrees about x, (x, y, z) -> (x, -z, y). A BVH figure facing +x with
 /// its left towards -z (as the shipped clip) then faces +x with its left towards +y. World
 /// rotations convert as R_z_up = M * R_y_up.

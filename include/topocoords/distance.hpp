@@ -271,8 +271,8 @@ SweptContact<typename D0::Scalar> swept_contact(const Eigen::MatrixBase<D0>& P0,
                                                 const Eigen::MatrixBase<D1>& P1,
                                                 const Eigen::MatrixBase<D2>& Q0,
                                                 const Eigen::MatrixBase<D3>& Q1,
-                                                typename D0::Scalar radius = 0,
-                                                typename D0::Scalar relative_tolerance = 1e-3) {
+                                                typename D0::Scalar radius = typename D0::Scalar(0),
+                                                typename D0::Scalar relative_tolerance = typename D0::Scalar(1e-3)) {
   using Scalar = typename D0::Scalar;
   using V3 = Eigen::Matrix<Scalar, 3, 1>;
   using Index = Eigen::Index;

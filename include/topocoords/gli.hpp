@@ -6,33 +6,20 @@
 //   T = 1/(4 pi) Int_0^1 Int_0^1 ((b-a) x (d-c)) . (g1(s) - g2(t)) / |g1(s) - g2(t)|^3 ds dt,
 //   g1(s) = a + s (b-a),   g2(t) = c + t (d-c).
 //
-// This is the standard Gauss form lk = 1/(4 pi) OInt OInt (r1-r2).(dr1 x dr2)/|r1-r2|^3 restricted
-// to one segment of each curve, so summing it over all segment pairs of two closed polygons gives
-// their linking number: +1 for a right-handed (positive) Hopf link, e.g. the unit circle
-// (cos u, sin u, 0) and the circle (1 + cos v, 0, -sin v), u, v increasing; the second passes
-// through the first's disk in the +z direction, the direction of the first's right-hand normal.
-// |T| < 1/2.
+// Summed over the segment pairs of two closed polygons it gives their linking number (+1 for a
+// right-handed Hopf link); |T| < 1/2.
 //
-// Conventions of every function here (docs/math.md has the derivations and measured errors):
-//   - Exactly 0 when the segments share an endpoint (adjacent segments of a chain), when one has
-//     zero length, when they touch exactly, when they are exactly parallel or the four points
-//     exactly coplanar as computed (edge cross product or triple product exactly 0, e.g. integer
-//     coordinates). All are zeros of eq. (1) itself: its integrand is proportional to the triple
-//     product, which vanishes for coplanar points.
-//   - NaN when any coordinate is infinite or NaN (never a finite wrong number).
-//   - Invariant under uniform scaling (bit-identical for powers of two; coordinates 1e-150 ..
-//     1e150 in double give the same value within the accuracy below): the kernel rescales by a
-//     power of two before forming products of lengths. Any finite double input gives a finite
-//     result, also when differences of the inputs overflow.
-//   - Accuracy (double): absolute error <= 4e-15 for generic, nearly touching (crossing in the
-//     interior of both segments), nearly coplanar, parallel and tiny-segment pairs; relative
-//     error <= 1e-12 for far pairs. The one ill-conditioned case is inherent to the GLI: an
-//     endpoint of one segment passing within a distance g of the other segment, where T itself
-//     changes by O(1) over a distance O(g), so errors grow like eps * length / g.
-//
-// segment_gli works for float, double, long double and Eigen::AutoDiffScalar (its derivatives
-// are then those of the formula, exact where T is smooth). The gradient functions use a closed
-// form (Biot-Savart type), not differences.
+// Conventions (docs/math.md has the derivations, the accuracy argument and the measured errors):
+//   - exactly 0 for shared endpoints, a zero-length segment, touching, exactly parallel or
+//     exactly coplanar (as computed) segments: zeros of eq. (1) itself;
+//   - NaN when any coordinate is infinite or NaN (never a finite wrong number);
+//   - invariant under uniform scaling (bit-identical for powers of two), finite for any finite
+//     input;
+//   - double: absolute error <= 4e-15 (generic, nearly touching, nearly coplanar, parallel, tiny),
+//     relative <= 1e-12 for far pairs; an endpoint within g of the other segment is the inherent
+//     ill-conditioned case (error ~ eps * length / g).
+// Scalar: float, double, long double, Eigen::AutoDiffScalar (derivatives of the formula). The
+// gradient functions use a closed form (Biot-Savart type), not differences.
 #pragma once
 
 #include <Eigen/Core>

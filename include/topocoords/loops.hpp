@@ -13,40 +13,24 @@
 // 1; with the penetration bound of eq. (9) on the chain-loop pair the chain must go through the
 // loop's hole, never through its rim.
 //
-// LoopSequence owns one writhe tracking task of the step (TopologyStep::add_writhe_tracking,
-// the one-row form of eq. (10), c = {1}) per loop, and drives them:
-//   - only the current loop's task is weighted (settings().weight; passed loops keep
-//     settings().hold_weight, default 0; loops not yet reached have weight 0);
-//   - its target starts at the writhe when the loop became current and is raised by
-//     settings().rate per frame towards settings().final_target (default 1), never more than
-//     settings().lead above the writhe of the last frame (no wind-up while the chain is held
-//     back) and not below it (unless that writhe exceeds final_target);
-//   - when the writhe with the current loop reaches settings().threshold (default 0.95), the loop
-//     counts as passed: its writhe and frame are recorded and the next loop becomes current.
-//
-// Frame loop (the sequence does not call solve; it sets targets and weights around it):
+// LoopSequence owns one writhe tracking task per loop (add_writhe_tracking, the one-row form of
+// eq. (10)) and drives them: only the current loop is weighted; its target rises by `rate` per
+// frame towards `final_target`, at most `lead` above the last writhe; at `threshold` the loop
+// counts as passed and the next becomes current (docs/api.md has the settings). Frame loop:
 //   FK -> set_chain(...) / set_chain_points(loop, ...) -> seq.prepare() -> step.solve(q) ->
-//   seq.update() -> q += dq.
-// update() reads writhe_value(task) of the solve just made: the writhe of this frame's points,
-// before dq, so a switch is decided on a configuration that exists (not on a prediction).
+//   seq.update() -> q += dq;
+// update() reads the writhe of this frame's points (before dq): a switch is decided on a
+// configuration that exists, not on a prediction.
 //
 // Conventions: loops are chains of the step (add_constant_chain(N) for a rigid or moving ring,
 // updated with set_chain_points, or add_chain for a loop that is part of the body) whose last
 // point equals the first; orient them so that passing the chain through gives writhe +1 (reverse
-// the point order otherwise). The chain-loop pairs should also carry the penetration bound
-// (add_guard_pair(chain, loop)): LoopSequence adds no guards itself. Its writhe tasks and the
-// guards share one writhe matrix per chain-loop pair, in whichever order they are added
-// (TopologyStep keeps one pair per pair of chains).
-//
-// Limits (measured, examples/through_rings and tests/test_loops): the chain's tip is an open
-// end, and the GLI of the tip segment with a rim segment can stay small while the tip
-// approaches the rim end-on (observed: -0.04 one frame, +0.48 the next, at 1e-4 m), so the
-// penetration bound (which bounds |T_ij|) does not see it coming; the writhe gradient is
-// largest near the rim, so the tip is drawn there. With a small trust region (0.01 rad),
-// s = 0.05 and rings of radius >= 0.6 segment lengths the examples pass without touching
-// (min distance 0.012 m); moving those rings by up to 6 mm gave one tip-rim contact (a GLI
-// jump of 0.51) in 1 of 2 seeded trials. A chain can also stall (its target stops at
-// writhe + lead) when a rim blocks it; the sequence does not switch then.
+// the point order otherwise). The writhe tasks name the chain-loop pairs, so the step guards
+// their distance by default (docs/step.md: an open tip meeting a rim end-on, which eq. (7) does
+// not see); add_guard_pair(chain, loop) adds the penetration bound. Tasks and guards share one
+// writhe matrix per chain-loop pair. A chain held back by a rim stalls (its target stops at
+// writhe + lead) and the sequence does not switch; docs/examples.md (through_rings) has the
+// measured behaviour.
 //
 // Bad input (programming errors, TOPOCOORDS_ENSURE; if the handler returns the sequence is
 // inert: valid() false, prepare() / update() do nothing, done() true): no loops, a loop equal to

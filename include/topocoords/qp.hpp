@@ -1,64 +1,20 @@
 // topocoords/qp.hpp — the quadratic programs of the topology-space step (eq. (9)-(11)) and a
-// pluggable solver interface.
+// pluggable solver interface (docs/qp.md: the problem, statuses, settings, the concept in full,
+// how to write an adapter).
 //
-// Problem (QpProblem), n variables:
+// QpProblem, n variables:  minimise 1/2 x'Hx + g'x  s.t.  A x = b (me x n),
+//   l <= C x <= u (mi x n; entries may be -inf / +inf),  lb <= x <= ub (each n or empty),
+// H symmetric positive definite, dense (n x n) or H = diag(d) + J'J (d > 0, J k x n: the step's
+// I + J'J). Multipliers as OSQP's: H x + g + A'y + C'z + z_bounds = 0, z_i <= 0 at a lower
+// bound, >= 0 at an upper bound, 0 when inactive, either sign when l_i == u_i; y free.
 //
-//     minimise   1/2 x'Hx + g'x
-//     subject to A x = b                 (me x n, me >= 0 rows)
-//                l <= C x <= u           (mi x n, mi >= 0 rows; entries of l, u may be -inf / +inf)
-//                lb <= x <= ub           (optional simple bounds, each of size n or empty)
-//
-// with H symmetric positive definite, given either dense (n x n) or as H = diag(d) + J'J
-// (d > 0 of size n, J k x n) — the form the step's Hessian I + J'J takes.
-//
-// Multipliers, sign convention (the same as OSQP's): at a solution
-//
-//     H x + g + A'y + C'z + z_bounds = 0,
-//
-//     z_i <= 0 when row i is at its lower bound l_i,  z_i >= 0 at its upper bound u_i,
-//     z_i == 0 when l_i < c_i x < u_i;   the same for z_bounds with lb, ub;   y free.
-//
-// So a positive multiplier pushes the solution down, and -z_i is the rate at which the optimal
-// objective grows when l_i grows. Rows with l_i == u_i act as equality rows: z_i of either sign.
-//
-// ----------------------------------------------------------------------------------------------
-// The solver concept (what the step and every other user of a QP solver require).
-//
-// A type S is a QP solver for Scalar when, for `S s; const QpProblem<Scalar> p;
-// const QpSettings<Scalar> st; const QpResult<Scalar> warm;`:
-//
-//   typename S::Scalar                      the scalar type (float, double, long double).
-//   QpResult<Scalar> s.solve(p, st)         REQUIRED. Solves p from scratch. Must not throw (make
-//                                           it noexcept or catch internally; report failure
-//                                           through QpResult::status). Must fill:
-//                                             status, x (size n; meaningful when Solved),
-//                                             iterations (the backend's own count, >= 0),
-//                                           and, when status == Solved, y (size me), z (size mi)
-//                                           and z_bounds (size n if p has bounds, else 0) in the
-//                                           sign convention above, active_set (every row or bound
-//                                           held at a bound at x, see QpActiveConstraint), and
-//                                           objective. A backend that cannot compute multipliers
-//                                           is not a solver in this sense (the step reads them).
-//   QpResult<Scalar> s.solve(p, st, warm)   OPTIONAL. Like solve(p, st), seeded by a previous
-//                                           result for a problem of the same sizes: the answer is
-//                                           the same, the work may be less. A backend without
-//                                           warm start simply omits it; qp_solve() falls back to
-//                                           the cold call.
-//   QpStatus s.solve_into(p, st, result, start)
-//                                           OPTIONAL. Writes into `result` (QpResult<Scalar>&),
-//                                           reusing its storage so that repeated solves of the
-//                                           same sizes do not allocate; when start == QpStart::Warm
-//                                           the active set already in `result` seeds the solve.
-//                                           Returns result.status. qp_solve_into() falls back to
-//                                           assigning the value returned by solve().
-//
-// The settings are advisory for other backends: map max_iterations and the tolerances to the
-// nearest native option (docs/qp.md shows the mappings for OSQP, qpOASES, ProxQP and CPLEX).
-// is_qp_solver_v<S, Scalar> checks the required member at compile time; qp_solve and
-// qp_solve_into call the optional ones when present. Two implementations ship:
-// DualActiveSetSolver (topocoords/qp/dual_active_set.hpp, the built-in dense dual active-set
-// method) and, for the tests only, a brute force over active sets (tests/oracles/).
-// ----------------------------------------------------------------------------------------------
+// The solver concept: `QpResult<Scalar> S::solve(const QpProblem&, const QpSettings&)` is
+// required (never throws; fills status, x, iterations and, when Solved, y, z, z_bounds,
+// active_set and objective); `solve(p, st, warm)` and `QpStatus solve_into(p, st, result,
+// QpStart)` (allocation-free repeated solves) are optional, and qp_solve / qp_solve_into fall
+// back when absent. is_qp_solver_v<S, Scalar> checks it at compile time. Built in:
+// DualActiveSetSolver (topocoords/qp/dual_active_set.hpp); the tests add a brute force over
+// active sets (tests/oracles/).
 #pragma once
 
 #include <Eigen/Core>

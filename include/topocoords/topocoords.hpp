@@ -9,6 +9,7 @@
 //                    scale_writhe (S), desired_writhe_matrix (eq. 4)
 //   qp.hpp           QpProblem, QpSettings, QpResult, QpStatus, the solver concept
 //   qp/dual_active_set.hpp  the built-in solver, solve_qp
+//   parallel.hpp     ParallelSettings: the threads of the large writhe matrices
 //   kinematics.hpp   kinematic trees, forward kinematics, point chains, their Jacobians
 //   kinematics/models.hpp  ready-made trees: serial body, humanoid, octopus
 //   step.hpp         TopologyStep: one frame of eq. (9) through any QP solver
@@ -19,6 +20,7 @@
 #include "topocoords/version.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
+#include "topocoords/parallel.hpp"
 #include "topocoords/writhe.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"

@@ -31,11 +31,14 @@ inline void advise_fresh_allocation(void* data, std::size_t bytes) {
   if (data == nullptr || bytes < first_touch_min_bytes) {
     return;
   }
-  const std::uintptr_t huge = std::uintptr_t(2) << 20;
-  const std::uintptr_t begin = (reinterpret_cast<std::uintptr_t>(data) + huge - 1) & ~(huge - 1);
-  const std::uintptr_t end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(huge - 1);
-  if (end > begin) {
-    static_cast<void>(madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE));
+  const std::size_t huge = std::size_t(2) << 20;
+  const std::size_t misalignment = static_cast<std::size_t>(reinterpret_cast<std::uintptr_t>(data) % huge);
+  const std::size_t head = misalignment == 0 ? 0 : huge - misalignment;
+  if (bytes > head) {
+    const std::size_t length = (bytes - head) & ~(huge - 1);
+    if (length > 0) {
+      static_cast<void>(madvise(static_cast<char*>(data) + head, length, MADV_HUGEPAGE));
+    }
   }
 #else
   static_cast<void>(data);
