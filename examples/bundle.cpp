@@ -126,6 +126,12 @@ int main(int argc, char** argv) {
 
   Eigen::VectorXd q = Eigen::VectorXd::Zero(nq);
   topocoords::KinematicState<double> ks;
+  // The forward kinematics as the step's certification callback: chain C at q_trial (the
+  // partners stay where they were set: at the next frame's points).
+  auto points_at = [&](const Eigen::VectorXd& q_trial, std::vector<Eigen::Matrix3Xd>& points) {
+    topocoords::forward_kinematics_into(tree, q_trial, ks);
+    topocoords::chain_points_into(ks, chain, points[static_cast<std::size_t>(c)]);
+  };
   Eigen::Matrix3Xd P;
   Eigen::MatrixXd J;
   topocoords_examples::Motion motion;
@@ -166,7 +172,7 @@ int main(int argc, char** argv) {
                             next[static_cast<std::size_t>(3 + k)]);
     target = sign * std::min(1.0, sign * target + 0.01);
     step.set_writhe_target(mean_task, target);
-    const Eigen::VectorXd& dq = step.solve(q);
+    const Eigen::VectorXd& dq = step.solve(q, points_at);
     const auto status = step.report().status;
     if (status == topocoords::StepStatus::InvalidInput ||
         status == topocoords::StepStatus::QpFailed)

@@ -1,19 +1,23 @@
 // examples/crossing_arms.cpp — Fig. 1 of Ho & Komura 2009: crossed arms, interpolated in joint
 // space (the forearms pass through each other) and in topology space (the writhe goes
-// continuously from w_A to w_B = -w_A: the right arm swings out, the left forearm drops under
-// it, the right forearm comes back over; nothing passes through anything).
+// continuously from w_A to w_B = -w_A: the arms uncross, the hands pass each other in front of
+// the body and the arms cross the other way; nothing touches).
 //
 //   crossing_arms                     the table and the RESULT line (well under a second)
 //   crossing_arms --svg PATH          also a picture: a row of snapshots per motion
-//   crossing_arms --frames PATH       also every frame as CSV "frame,chain,point,x,y,z"
+//   crossing_arms --frames PATH       also both motions as CSV "frame,chain,point,x,y,z":
+//                                     PATH with its stem suffixed _joint and _topology
+//                                     (out.csv -> out_joint.csv, out_topology.csv), each with
+//                                     its sidecar (.json: names, radii)
 //   crossing_arms --quiet             only the RESULT line
 //
 // The body (metres, radians, x forward, y to the left, z up): a fixed torso chain pelvis ->
-// chest -> neck -> head top (3 segments), and two arms, each shoulder (gimbal: yaw, pitch,
-// twist) -> elbow (revolute) -> wrist (universal) -> hand tip, i.e. 3 segments and 6
-// coordinates per arm, 12 in all; the right arm mirrors the left. Keyframe A: both forearms
-// across the chest, the left one above the right, 0.12 m apart (left over right); keyframe B: the
-// mirror image (right over left). The two keyframes are mirror images, so w_B = -w_A.
+// chest -> neck -> head top (3 segments, a capsule of radius kTorsoRadius = 0.11 m), and two
+// arms (capsules of radius kArmRadius = 0.04 m), each shoulder (gimbal: yaw, pitch, twist) ->
+// elbow (revolute) -> wrist (universal) -> hand tip, i.e. 3 segments and 6 coordinates per arm,
+// 12 in all; the right arm mirrors the left. Keyframe A: both forearms across the chest, the
+// left one above the right, their axes 0.119 m apart (0.039 m between the capsules); keyframe B:
+// the mirror image (right over left), so w_B = -w_A.
 //
 //   joint motion     interpolate_joints(q_A, q_B, f / 119), f = 0 .. 119 (120 frames); halfway
 //                    the forearms are at the same height where they cross: they pass through.
@@ -25,22 +29,24 @@
 //                    penetration bound s = 0.2 on the pair, guard pairs arm-torso, joint limits,
 //                    trust region 0.05 rad, a soft pose pull towards q_B (weight t^2); then up
 //                    to 60 settling steps at t = 1 until |q - q_B|_inf <= 1e-4, then the snap to
-//                    q_B (track_keyframe_segment's final q = q_end).
+//                    q_B (track_segment's final q = q_end). Contact safety: the capsule radii,
+//                    the step's distance guard with its defaults (every pair a task names:
+//                    arm-arm, arm-torso) and every step certified on the forward kinematics
+//                    (solve(q, points_at) through track_keyframes' points_at).
 //
-// Measured (Motion of examples/common/motion.hpp): penetrations = segment pairs (one per arm)
-// whose GLI changes by more than 0.5 between consecutive frames, over every consecutive pair
-// including the last (the snap); min distances between the arms over each motion; final_error
+// Measured (Motion of examples/common/motion.hpp), never from the step's report: contacts =
+// frame pairs whose swept motion (points moving linearly between the frames, as drawn) cannot be
+// certified to keep the capsules apart (topocoords::swept_contact's lower bound <= r_a + r_b),
+// over the arm-arm and both arm-torso pairs, the snap included; min_distance = the certified
+// minimum arm-arm axis distance over the motion (contact below 2 kArmRadius = 0.08); final_error
 // = max(|w - w_B|, |density_difference(d, d_B)|, |c - c_B|_2) at the topology motion's last
-// *stepped* frame (before the snap; the snapped frame is q_B itself, error 0); max_pose_gap =
-// |q - q_B|_inf at that frame.
+// *stepped* frame (before the snap); max_pose_gap = |q - q_B|_inf there. For comparison: the
+// joint motion's contacts (capsules), its pass-throughs (the axes themselves meet: swept contact
+// at radius 0) and the GLI-jump count of the earlier examples (a segment pair's GLI changing by
+// more than 0.5 between frames).
 //
-// --frames: frame f (0-based) holds chains 0 = left arm, 1 = right arm of the joint motion,
-// 2 = left arm, 3 = right arm of the topology motion, 4 = the torso (4 points each). The joint
-// motion has 120 frames; the topology motion 1 + steps + 1 (start, every step, the snap); the
-// shorter one repeats its last frame.
-//
-// Last line: RESULT crossing_arms joint_penetrations=.. topology_penetrations=..
-//            topology_min_distance=.. joint_min_distance=.. final_error=..
+// Last line: RESULT crossing_arms contacts=.. min_distance=.. min_clearance=.. final_error=..
+//            joint_contacts=.. joint_pass_throughs=..
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
@@ -48,7 +54,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -69,6 +77,12 @@ using Vec3 = Eigen::Vector3d;
 using VecX = Eigen::VectorXd;
 using Coords = TopologyCoordinates<double>;
 namespace ex = topocoords_examples;
+
+constexpr double kArmRadius = 0.04;    // upper arm and forearm, one capsule radius per chain
+constexpr double kTorsoRadius = 0.11;  // chest depth about 0.22 m
+/// Chains of both motions: 0 = left arm, 1 = right arm, 2 = torso.
+const std::vector<double> kRadii = {kArmRadius, kArmRadius, kTorsoRadius};
+const std::vector<std::pair<std::size_t, std::size_t>> kPairs = {{0, 1}, {0, 2}, {1, 2}};
 
 struct Body {
   topocoords::KinematicTree<double> tree;
@@ -145,13 +159,22 @@ std::string fmt_coords(const Coords& c) {
   return buf;
 }
 
+/// What the step reported for one frame of the topology motion (frame 0 and the snap: none).
+struct FrameReport {
+  const char* status = "";
+  long guard_rows = 0, active_guard = 0;
+  int backtracks = 0;
+};
+
 /// The topology-space motion from q_A to q_B: frame 0 = q_A, one frame per step, the snap to q_B.
 struct TopologyRun {
   ex::Motion motion;
   topocoords::SegmentResult<double> segment;
-  VecX q_last_step;           // after the last step, before the snap
+  VecX q_last_step;              // after the last step, before the snap
   std::vector<double> target_w;  // per frame, the interpolated target writhe
+  std::vector<FrameReport> reports;
   double max_penetration_excess = 0;
+  int not_solved = 0, backtracks = 0;
 };
 
 /// corrected: track_keyframes with the keyframes' own matrices and settling steps (the
@@ -164,6 +187,9 @@ TopologyRun run_topology(Body& body, const VecX& qA, const VecX& qB, bool correc
   const int cl = step.add_chain(body.left.size(), body.left.coordinates());
   const int cr = step.add_chain(body.right.size(), body.right.coordinates());
   const int ct = step.add_constant_chain(body.torso.size());
+  step.set_chain_radius(cl, kArmRadius);
+  step.set_chain_radius(cr, kArmRadius);
+  step.set_chain_radius(ct, kTorsoRadius);
   const int pair = step.add_pair_tracking(cl, cr, 20.0);
   step.add_guard_pair(cl, ct);
   step.add_guard_pair(cr, ct);
@@ -178,16 +204,28 @@ TopologyRun run_topology(Body& body, const VecX& qA, const VecX& qB, bool correc
                    topocoords::chain_jacobian_compact(body.tree, body.ks, body.right));
     step.set_chain_points(ct, topocoords::chain_points(body.ks, body.torso));
   };
+  // The forward kinematics as the step's certification callback: chains cl, cr, ct at q_trial.
+  auto points_at = [&body](const VecX& q_trial, std::vector<Eigen::Matrix3Xd>& points) {
+    topocoords::forward_kinematics_into(body.tree, q_trial, body.ks);
+    topocoords::chain_points_into(body.ks, body.left, points[0]);
+    topocoords::chain_points_into(body.ks, body.right, points[1]);
+  };
   TopologyRun run;
   run.motion.add_frame(body.points(qA));
   run.target_w.push_back(cA.writhe);
+  run.reports.emplace_back();
   const int frames = 120;
   auto record = [&](int, int f, const VecX& q) {
     run.q_last_step = q;
     run.motion.add_frame(body.points(q));
     const double t = std::min(1.0, static_cast<double>(f) / frames);
     run.target_w.push_back(topocoords::interpolate_coordinates(cA, cB, t).writhe);
-    run.max_penetration_excess = std::max(run.max_penetration_excess, step.report().penetration_excess);
+    const auto& r = step.report();
+    run.max_penetration_excess = std::max(run.max_penetration_excess, r.penetration_excess);
+    run.reports.push_back({topocoords::to_string(r.status), static_cast<long>(r.guard_rows),
+                           static_cast<long>(r.active_guard), r.backtracks});
+    if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
+    run.backtracks += r.backtracks;
   };
   // Without the correction: the defaults, i.e. exactly track_keyframe_segment (eq. (4)
   // targets, no settling steps), with the same weights.
@@ -204,11 +242,20 @@ TopologyRun run_topology(Body& body, const VecX& qA, const VecX& qB, bool correc
   }
   const auto results = topocoords::track_keyframes(step, std::vector<int>{pair},
                                                    std::vector<VecX>{qA, qB}, {{cA}, {cB}}, load,
-                                                   kopt, record);
+                                                   kopt, record, points_at);
   if (!results.empty()) run.segment = results.front();
   run.motion.add_frame(body.points(qB));  // the snap
   run.target_w.push_back(cB.writhe);
+  run.reports.emplace_back();
   return run;
+}
+
+/// The sidecar of one motion: names, radii, the torso rigid, the arms' writhe.
+ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title) {
+  ex::SidecarInfo s = ex::sidecar_for(m, title, {"left arm", "right arm", "torso"}, {{0, 1}},
+                                      {false, false, true});
+  s.radii = kRadii;
+  return s;
 }
 
 }  // namespace
@@ -241,26 +288,32 @@ int main(int argc, char** argv) {
   const TopologyRun plain = run_topology(body, qA, qB, false);
   const ex::Motion& topo = run.motion;
   const auto& seg = run.segment;
-  const double max_penetration_excess = run.max_penetration_excess;
   double max_track_w = 0;
   for (std::size_t f = 0; f < topo.frames(); ++f) {
     const double w = topocoords::writhe(topo.chain(f, 0), topo.chain(f, 1));
     max_track_w = std::max(max_track_w, std::abs(w - run.target_w[f]));
   }
 
-  // ---- measurements ----
-  const int joint_pen = joint.count_penetrations(0, 1);
-  const int topo_pen = topo.count_penetrations(0, 1);
-  const int topo_torso_pen = topo.count_penetrations({{0, 2}, {1, 2}});
-  const int joint_torso_pen = joint.count_penetrations({{0, 2}, {1, 2}});
-  const double joint_dist = joint.min_distance(0, 1);
-  const double topo_dist = topo.min_distance(0, 1);
+  // ---- measurements (swept contacts of the recorded frames) ----
+  const int contacts = topo.count_contacts(kPairs, kRadii);
+  const int arm_contacts = topo.count_contacts(0, 1, 2 * kArmRadius);
+  const double min_distance = topo.min_swept_distance(0, 1);
+  const double min_clearance = topo.min_swept_clearance(kPairs, kRadii);
+  const double torso_clearance = topo.min_swept_clearance({{0, 2}, {1, 2}}, kRadii);
+  const auto joint_contact_events = joint.contact_events(0, 1, 2 * kArmRadius);
+  const int joint_contacts = joint.count_contacts(kPairs, kRadii);
+  const auto pass_events = joint.contact_events(0, 1, 0.0);  // the axes themselves meet
+  const int joint_pass = static_cast<int>(pass_events.size());
+  const int joint_gli_jumps = joint.count_penetrations(0, 1);
+  const int topo_gli_jumps = topo.count_penetrations(kPairs);
+  const double joint_min = joint.min_swept_distance(0, 1);
   const Coords c_last = body.coords(run.q_last_step);
   const double final_error = coord_error(c_last, cB);
   const double max_T_A =
       topocoords::writhe_matrix(body.points(qA)[0], body.points(qA)[1]).cwiseAbs().maxCoeff();
   const double plain_error = coord_error(body.coords(plain.q_last_step), cB);
-  const int plain_pen = plain.motion.count_penetrations(0, 1);
+  const int plain_contacts = plain.motion.count_contacts(kPairs, kRadii);
+  const double plain_min = plain.motion.min_swept_distance(0, 1);
   // Largest writhe change between consecutive frames (continuity of the twist).
   auto max_w_jump = [](const ex::Motion& m) {
     double j = 0;
@@ -275,17 +328,32 @@ int main(int argc, char** argv) {
   const double plain_snap_jump =
       std::abs(topocoords::writhe(plain.motion.chain(pl, 0), plain.motion.chain(pl, 1)) -
                topocoords::writhe(plain.motion.chain(pl - 1, 0), plain.motion.chain(pl - 1, 1)));
-  const auto events = joint.penetration_events(0, 1);
+  // The topology motion's closest arm-arm frame (where the hands pass each other).
+  std::size_t closest = 0;
+  {
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t f = 0; f < topo.frames(); ++f) {
+      const double d = topocoords::chain_distance(topo.chain(f, 0), topo.chain(f, 1));
+      if (d < best) {
+        best = d;
+        closest = f;
+      }
+    }
+  }
 
   if (!opt.quiet) {
     std::printf("crossing_arms: Fig. 1 of Ho & Komura 2009 (12 DOF: two arms of shoulder 3 + elbow 1 + "
-                "wrist 2, fixed torso)\n");
-    std::printf("keyframe A (left over right): w %+.4f  d %+.4f  c (%+.3f, %+.3f)   max|T_ij| %.3f\n",
-                cA.writhe, cA.density, cA.center(0), cA.center(1), max_T_A);
+                "wrist 2, fixed torso; capsules: arms r = %.2f m, torso r = %.2f m)\n",
+                kArmRadius, kTorsoRadius);
+    std::printf("keyframe A (left over right): w %+.4f  d %+.4f  c (%+.3f, %+.3f)   max|T_ij| %.3f   "
+                "arm axes %.3f m apart\n",
+                cA.writhe, cA.density, cA.center(0), cA.center(1), max_T_A,
+                topocoords::chain_distance(joint.chain(0, 0), joint.chain(0, 1)));
     std::printf("keyframe B (right over left): w %+.4f  d %+.4f  c (%+.3f, %+.3f)\n\n", cB.writhe,
                 cB.density, cB.center(0), cB.center(1));
     std::printf("        joint-space interpolation            | topology-space interpolation\n");
-    std::printf("frame  w       d      c               dist  | w       d      c               dist\n");
+    std::printf("frame  w       d      c               dist  | w       d      c               dist  "
+                "guard rows/active  status\n");
     auto row = [](const ex::Motion& m, std::size_t f) {
       char buf[96];
       const Coords c = topocoords::topology_coordinates(topocoords::writhe_matrix(m.chain(f, 0), m.chain(f, 1)));
@@ -295,86 +363,85 @@ int main(int argc, char** argv) {
     };
     const std::size_t n = std::max(joint.frames(), topo.frames());
     for (std::size_t f = 0; f < n; ++f) {
-      if (f % 10 != 0 && f + 1 != joint.frames() && f + 1 != topo.frames()) continue;
+      if (f % 10 != 0 && f + 1 != joint.frames() && f + 1 != topo.frames() && f != closest) continue;
       const std::string jl = f < joint.frames() ? row(joint, f) : std::string(37, ' ');
-      const std::string tl = f < topo.frames() ? row(topo, f) : std::string();
-      std::printf("%5zu  %s | %s%s\n", f, jl.c_str(), tl.c_str(),
-                  f + 1 == topo.frames() ? "  (snap to q_B)" : "");
+      std::string tl;
+      if (f < topo.frames()) {
+        const FrameReport& r = run.reports[f];
+        char buf[64] = "";
+        if (r.status[0] != '\0')
+          std::snprintf(buf, sizeof buf, "  %5ld/%-6ld  %s", r.guard_rows, r.active_guard, r.status);
+        tl = row(topo, f) + buf;
+      }
+      std::printf("%5zu  %s | %s%s%s\n", f, jl.c_str(), tl.c_str(),
+                  f + 1 == topo.frames() ? "  (snap to q_B)" : "",
+                  f == closest ? "  (closest: the hands pass)" : "");
     }
-    std::printf("\njoint motion:    %zu frames, %d penetrations (arm-arm), %d arm-torso, largest "
+    std::printf("\njoint motion:    %zu frames; swept contacts (capsules) %d arm-arm, %d in all; the "
+                "arm axes themselves meet in %d frame pair(s)",
+                joint.frames(), static_cast<int>(joint_contact_events.size()), joint_contacts,
+                joint_pass);
+    if (!pass_events.empty())
+      std::printf(" (frames %zu -> %zu, left segment %ld, right segment %ld)", pass_events[0].frame,
+                  pass_events[0].frame + 1, static_cast<long>(pass_events[0].seg_a),
+                  static_cast<long>(pass_events[0].seg_b));
+    std::printf(";\n                 GLI jumps > 0.5: %d; min arm distance (swept) %.4f m; largest "
                 "frame-to-frame writhe change %.3f\n",
-                joint.frames(), joint_pen, joint_torso_pen, joint_jump);
-    for (std::size_t k = 0; k < events.size() && k < 4; ++k)
-      std::printf("                 frames %zu -> %zu: left segment %ld, right segment %ld, GLI "
-                  "jump %+.3f\n",
-                  events[k].frame, events[k].frame + 1, static_cast<long>(events[k].seg_a),
-                  static_cast<long>(events[k].seg_b), events[k].jump);
-    std::printf("topology motion: %zu frames (start, %d steps of which %d settling, snap), %d "
-                "failed steps, %d penetrations (arm-arm), %d arm-torso\n",
-                topo.frames(), seg.frames, seg.settle_frames, seg.failed_steps, topo_pen,
-                topo_torso_pen);
+                joint_gli_jumps, joint_min, joint_jump);
+    std::printf("topology motion: %zu frames (start, %d steps of which %d settling, snap), %d not "
+                "Solved, %d backtracks; swept contacts %d (arm-arm %d, arm-torso %d), GLI jumps %d\n",
+                topo.frames(), seg.frames, seg.settle_frames, run.not_solved, run.backtracks,
+                contacts, arm_contacts, contacts - arm_contacts, topo_gli_jumps);
+    std::printf("                 min arm-arm distance (swept) %.4f m = 2 r + %.4f; min arm-torso "
+                "clearance %.4f m\n",
+                min_distance, min_distance - 2 * kArmRadius, torso_clearance);
     std::printf("                 largest frame-to-frame writhe change %.3f, max |w - w_target| "
                 "%.3f, max penetration excess %.1e\n",
-                topo_jump, max_track_w, max_penetration_excess);
+                topo_jump, max_track_w, run.max_penetration_excess);
     std::printf("                 max_pose_gap (|q - q_B|_inf before the snap) %.2e, final_error "
                 "(before the snap) %.2e\n",
                 seg.max_pose_gap, final_error);
     std::printf("for comparison, track_keyframe_segment's plain eq. (4) targets (no keyframe "
                 "matrices, no settling), same weights:\n"
                 "                 %d steps, max_pose_gap %.3f rad hidden by the snap, final_error "
-                "(before the snap) %.3f, %d penetrations (snap included); writhe change of the "
-                "snap %.3f (largest of the motion %.3f)\n",
-                plain.segment.frames, plain.segment.max_pose_gap, plain_error, plain_pen,
-                plain_snap_jump, plain_jump);
+                "(before the snap) %.3f, %d contacts (snap included), min arm distance %.4f m; "
+                "writhe change of the snap %.3f (largest of the motion %.3f)\n",
+                plain.segment.frames, plain.segment.max_pose_gap, plain_error, plain_contacts,
+                plain_min, plain_snap_jump, plain_jump);
   }
 
   if (!opt.frames_path.empty()) {
-    ex::Motion arms;
-    for (std::size_t f = 0; f < std::max(joint.frames(), topo.frames()); ++f) {
-      const auto& J = joint.frame(std::min(f, joint.frames() - 1));
-      const auto& T = topo.frame(std::min(f, topo.frames() - 1));
-      arms.add_frame({J[0], J[1], T[0], T[1], T[2]});
-    }
-    if (!arms.write_frames_csv(opt.frames_path)) {
-      std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+    const std::string jp = ex::frames_path_with_suffix(opt.frames_path, "_joint");
+    const std::string tp = ex::frames_path_with_suffix(opt.frames_path, "_topology");
+    if (!ex::write_motion(jp, joint, sidecar(joint, "crossing_arms: joint-space interpolation")) ||
+        !ex::write_motion(tp, topo, sidecar(topo, "crossing_arms: topology-space interpolation")))
       return 1;
-    }
-    ex::SidecarInfo side = ex::sidecar_for(
-        arms, "crossing_arms: joint space (chains 0, 1), topology space (2, 3)",
-        {"joint: left arm", "joint: right arm", "topology: left arm", "topology: right arm",
-         "torso"},
-        {{0, 1}, {2, 3}}, {false, false, false, false, true});
-    side.writhe[0].name = "left / right, joint space";
-    side.writhe[1].name = "left / right, topology space";
-    if (!ex::write_frames_sidecar(opt.frames_path, side)) {
-      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
-      return 1;
-    }
-    if (!opt.quiet) std::printf("wrote %s\n", opt.frames_path.c_str());
+    if (!opt.quiet) std::printf("wrote %s, %s (and their .json)\n", jp.c_str(), tp.c_str());
   }
   if (!opt.svg_path.empty()) {
     ex::SvgOptions so;
     so.title = "Crossed arms: joint-space vs topology-space interpolation (Ho & Komura 2009, Fig. 1)";
-    char sub[200];
+    char sub[220];
     std::snprintf(sub, sizeof sub,
-                  "A: left forearm over the right (w %+.2f) -> B: the reverse (w %+.2f). Joint "
-                  "space: %d penetrations; topology space: %d.",
-                  cA.writhe, cB.writhe, joint_pen, topo_pen);
+                  "A: left forearm over the right (w %+.2f) -> B: the reverse (w %+.2f). Capsules "
+                  "r = %.2f m. Joint space: %d contacts; topology space: %d.",
+                  cA.writhe, cB.writhe, kArmRadius, joint_contacts, contacts);
     so.subtitle = sub;
-    // The joint row shows the frames around its first penetration, the topology row the middle
-    // of the motion, where the arms go around each other, more densely.
-    const std::size_t pf = events.empty() ? joint.frames() / 2 : events.front().frame;
+    // The joint row shows the frames around its pass-through, the topology row the uncrossing,
+    // the hands passing each other and the recrossing.
+    const std::size_t pf = pass_events.empty() ? joint.frames() / 2 : pass_events.front().frame;
     so.row_frames = {{0, pf / 2, pf, pf + 1, (pf + 1 + joint.frames() - 1) / 2, joint.frames() - 1},
-                     {0, 40, 55, 62, 68, 80, topo.frames() - 1}};
+                     {0, closest / 2, std::max<std::size_t>(closest, 6) - 6, closest, closest + 6, (closest + topo.frames()) / 2,
+                      topo.frames() - 1}};
     char t0[160], t1[160];
     std::snprintf(t0, sizeof t0,
                   "joint-space linear interpolation: the forearms pass through each other between "
                   "frames %zu and %zu",
                   pf, pf + 1);
     std::snprintf(t1, sizeof t1,
-                  "topology-space interpolation (eq. 9 steps): w goes from %+.2f to %+.2f "
-                  "continuously, nothing passes through",
-                  cA.writhe, cB.writhe);
+                  "topology-space interpolation (eq. 9 steps): w from %+.2f to %+.2f, the hands "
+                  "pass %.3f m apart (frame %zu), nothing touches",
+                  cA.writhe, cB.writhe, min_distance, closest);
     so.row_titles = {t0, t1};
     so.chain_names = {"left arm", "right arm", "torso"};
     so.snapshots = 6;
@@ -395,10 +462,10 @@ int main(int argc, char** argv) {
   const double secs =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   if (!opt.quiet) std::printf("time %.3f s\n", secs);
-  const bool ok = joint_pen >= 1 && topo_pen == 0 && topo_torso_pen == 0 && final_error <= 0.05 &&
+  const bool ok = joint_contacts >= 1 && joint_pass >= 1 && contacts == 0 && final_error <= 0.05 &&
                   seg.ok;
-  std::printf("RESULT crossing_arms joint_penetrations=%d topology_penetrations=%d "
-              "topology_min_distance=%.4f joint_min_distance=%.4f final_error=%.2e\n",
-              joint_pen, topo_pen, topo_dist, joint_dist, final_error);
+  std::printf("RESULT crossing_arms contacts=%d min_distance=%.4f min_clearance=%.4f final_error=%.2e "
+              "joint_contacts=%d joint_pass_throughs=%d\n",
+              contacts, min_distance, min_clearance, final_error, joint_contacts, joint_pass);
   return ok ? 0 : 1;
 }

@@ -12,16 +12,32 @@
 //                                           // padded with its last frame)
 //   m.write_frames_csv(path)                // "frame,chain,point,x,y,z" with that header,
 //                                           // all 0-based; false if it cannot be written
-//   m.count_penetrations(a, b)              // events (consecutive frames f, f+1, one segment of
-//   m.count_penetrations({{a, b}, ...})     // chain a, one of chain b) with |GLI(f+1) - GLI(f)|
-//                                           // > 0.5: two segments passed through each other
+//   m.contact_events(a, b, radius)          // swept contacts: consecutive frames f, f+1 whose
+//   m.count_contacts(a, b, radius)          // motion (points moving linearly, as drawn) cannot be
+//   m.count_contacts({{a, b}, ...}, radii)  // certified to keep chains a and b farther apart than
+//                                           // radius (r_a + r_b; radii: one per chain):
+//                                           // topocoords::swept_contact's lower bound <= radius
+//   m.min_swept_distance(a, b)              // certified minimum distance of a and b over the
+//   m.min_swept_clearance(pairs, radii)     // whole motion (lower bound); minus r_a + r_b
+//   m.count_penetrations(a, b)              // GLI jumps (consecutive frames f, f+1, one segment
+//   m.count_penetrations({{a, b}, ...})     // of chain a, one of chain b) with |GLI(f+1) -
+//                                           // GLI(f)| > 0.5; misses a segment passing near a
+//                                           // joint (the jump splits over 2-4 pairs): only for
+//                                           // comparison, contacts are the measure
 //   m.penetration_events(a, b)              // the same events with frame and segment indices
-//   m.min_distance(a, b)                    // min over frames of chain_distance(a, b)
+//   m.min_distance(a, b)                    // min over frames of chain_distance(a, b) (at the
+//                                           // frames only; min_swept_distance covers between)
 //   svg_motions(rows, options)              // svg::Document: one row per Motion, a few
 //                                           // projected snapshots per row (see SvgOptions;
 //                                           // row_frames picks the frames of a row)
 //   parse_options(argc, argv, usage)        // --frames PATH, --svg PATH, --quiet, --help
+//   parse_options(argc, argv, usage, {{"--perturbations", &n}})   // and integer options
+//   frames_path_with_suffix(path, "_joint")  // out.csv -> out_joint.csv (one file per motion)
 //
+// Contacts are counted with topocoords::swept_contact (branch and bound over the linear motion
+// of the points between two frames, a certified lower bound of the distance): a contact is a
+// frame pair whose lower bound is <= the combined radius, so "0 contacts" is a proof that the
+// drawn motion never brings the two capsules (or lines, radius 0) together, never a sample.
 // Conventions: the GLI is topocoords::segment_gli via topocoords::writhe_matrix (eq. (1), with
 // its 1/(4 pi)); a segment pair's GLI lies in [-1/2, 1/2] and jumps by up to 1 in sign when the
 // two segments pass through each other, so a jump above 0.5 between two frames is a crossing
@@ -54,6 +70,15 @@ struct PenetrationEvent {
   std::size_t frame;
   Eigen::Index seg_a, seg_b;
   double jump;
+};
+
+/// One swept contact: over the motion from frame `frame` to `frame + 1`, chains a and b may come
+/// within the radius; `distance` is the certified lower bound of their distance over that motion
+/// (<= radius), attained near segment `seg_a` of a and `seg_b` of b at `time` in [0, 1].
+struct ContactEvent {
+  std::size_t frame;
+  Eigen::Index seg_a, seg_b;
+  double distance, time;
 };
 
 /// A recorded motion: frame f holds a list of chains, chain c a 3 x N matrix of points.
@@ -149,6 +174,50 @@ class Motion {
     return n;
   }
 
+  /// Every frame pair (f, f + 1) over which chains a and b may come within `radius` (their
+  /// combined capsule radius r_a + r_b; 0 for lines): topocoords::swept_contact of the points
+  /// moving linearly from frame f to f + 1, contact when its certified lower bound is <= radius.
+  /// A one-frame motion is checked at that frame. Frame pairs where either chain is missing or
+  /// changes its size are skipped.
+  std::vector<ContactEvent> contact_events(std::size_t a, std::size_t b, double radius = 0) const {
+    std::vector<ContactEvent> events;
+    for_each_sweep(a, b, radius, [&](std::size_t f, const topocoords::SweptContact<double>& r) {
+      if (r.contact) events.push_back({f, r.segment_a, r.segment_b, r.lower_bound, r.time});
+    });
+    return events;
+  }
+  int count_contacts(std::size_t a, std::size_t b, double radius = 0) const {
+    return static_cast<int>(contact_events(a, b, radius).size());
+  }
+  /// Contacts over several chain pairs; radii: one capsule radius per chain (empty: lines), the
+  /// pair (a, b) in contact within radii[a] + radii[b].
+  int count_contacts(const std::vector<std::pair<std::size_t, std::size_t>>& pairs,
+                     const std::vector<double>& radii = {}) const {
+    int n = 0;
+    for (const auto& p : pairs) n += count_contacts(p.first, p.second, pair_radius(p, radii));
+    return n;
+  }
+
+  /// Certified lower bound of the distance of chains a and b over the whole motion (every frame
+  /// pair's motion, points moving linearly): the smallest swept_contact lower bound. +inf
+  /// without a frame holding both chains.
+  double min_swept_distance(std::size_t a, std::size_t b) const {
+    double best = std::numeric_limits<double>::infinity();
+    for_each_sweep(a, b, 0.0, [&](std::size_t, const topocoords::SweptContact<double>& r) {
+      best = std::min(best, static_cast<double>(r.lower_bound));
+    });
+    return best;
+  }
+  /// min over the pairs of min_swept_distance(a, b) - (radii[a] + radii[b]): the smallest gap
+  /// between the capsules' surfaces over the motion (certified: a lower bound).
+  double min_swept_clearance(const std::vector<std::pair<std::size_t, std::size_t>>& pairs,
+                             const std::vector<double>& radii = {}) const {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& p : pairs)
+      best = std::min(best, min_swept_distance(p.first, p.second) - pair_radius(p, radii));
+    return best;
+  }
+
   /// Minimum over frames of topocoords::chain_distance(chain a, chain b); +inf without frames
   /// holding both chains.
   double min_distance(std::size_t a, std::size_t b) const {
@@ -160,6 +229,29 @@ class Motion {
   }
 
  private:
+  static double pair_radius(const std::pair<std::size_t, std::size_t>& p,
+                            const std::vector<double>& radii) {
+    const auto r = [&](std::size_t c) { return c < radii.size() ? radii[c] : 0.0; };
+    return r(p.first) + r(p.second);
+  }
+  /// visit(f, swept_contact) for every frame pair (f, f + 1) holding chains a and b in the same
+  /// sizes (the single frame (0, 0) of a one-frame motion).
+  template <class Visit>
+  void for_each_sweep(std::size_t a, std::size_t b, double radius, Visit&& visit) const {
+    auto has = [&](std::size_t f) { return a < frames_[f].size() && b < frames_[f].size(); };
+    if (frames_.size() == 1 && has(0)) {
+      const Frame& fr = frames_[0];
+      visit(0, topocoords::swept_contact(fr[a], fr[a], fr[b], fr[b], radius));
+      return;
+    }
+    for (std::size_t f = 0; f + 1 < frames_.size(); ++f) {
+      if (!has(f) || !has(f + 1)) continue;
+      const Frame &f0 = frames_[f], &f1 = frames_[f + 1];
+      if (f0[a].cols() != f1[a].cols() || f0[b].cols() != f1[b].cols()) continue;
+      visit(f, topocoords::swept_contact(f0[a], f1[a], f0[b], f1[b], radius));
+    }
+  }
+
   std::vector<Frame> frames_;
 };
 
@@ -341,13 +433,45 @@ struct Options {
   std::string error;
 };
 
-/// Parses --frames PATH, --svg PATH, --quiet and --help. Prints `usage` (with argv[0]) to
-/// stderr on an error or to stdout on --help; the caller returns 2 / 0 then.
-inline Options parse_options(int argc, char** argv, const char* usage) {
+/// `path` with `suffix` inserted before the extension of its last component ("out.csv",
+/// "_joint" -> "out_joint.csv"; "dir.d/out" -> "dir.d/out_joint"): the name of one of several
+/// motions an example writes for one --frames PATH.
+inline std::string frames_path_with_suffix(const std::string& path, const std::string& suffix) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::size_t dot = path.find_last_of('.');
+  const bool has_ext = dot != std::string::npos && (slash == std::string::npos || dot > slash + 1);
+  if (!has_ext) return path + suffix;
+  return path.substr(0, dot) + suffix + path.substr(dot);
+}
+
+/// An example's own integer option: `--name N` sets *value (N a non-negative integer).
+struct IntOption {
+  const char* name;
+  long* value;
+};
+
+/// Parses --frames PATH, --svg PATH, --quiet, --help and the example's integer options. Prints
+/// `usage` (with argv[0]) to stderr on an error or to stdout on --help; the caller returns 2 / 0
+/// then.
+inline Options parse_options(int argc, char** argv, const char* usage,
+                             const std::vector<IntOption>& int_options = {}) {
   Options o;
   for (int k = 1; k < argc; ++k) {
     const char* a = argv[k];
-    if ((std::strcmp(a, "--frames") == 0 || std::strcmp(a, "--svg") == 0) && k + 1 < argc) {
+    const IntOption* own = nullptr;
+    for (const IntOption& io : int_options)
+      if (std::strcmp(a, io.name) == 0) own = &io;
+    if (own != nullptr) {
+      char* end = nullptr;
+      const long v = k + 1 < argc ? std::strtol(argv[k + 1], &end, 10) : -1;
+      if (k + 1 >= argc || end == argv[k + 1] || *end != '\0' || v < 0) {
+        o.ok = false;
+        o.error = std::string(a) + " needs a non-negative integer";
+        break;
+      }
+      *own->value = v;
+      ++k;
+    } else if ((std::strcmp(a, "--frames") == 0 || std::strcmp(a, "--svg") == 0) && k + 1 < argc) {
       (a[2] == 'f' ? o.frames_path : o.svg_path) = argv[++k];
     } else if (std::strcmp(a, "--quiet") == 0) {
       o.quiet = true;

@@ -9,6 +9,8 @@
 //   info.writhe.push_back(ex::writhe_series(motion, 0, 1, "arm / ring 0"));
 //   ex::write_frames_sidecar(csv_path, info);          // writes csv_path + ".json"
 //   ex::sidecar_for(motion, "title", names, {{0, 1}}, rigid)   // the same in one call
+//   ex::write_motion(csv_path, motion, info)           // the CSV and its sidecar; prints an
+//                                                      // error and returns false on failure
 //
 // JSON is written by hand: strings escaped (", \, control characters), numbers that read back
 // exactly (at most 17 digits), NaN and infinities as null.
@@ -189,6 +191,20 @@ inline bool write_frames_sidecar(const std::string& csv_path, const SidecarInfo&
   if (f == nullptr) return false;
   const bool wrote = std::fwrite(text.data(), 1, text.size(), f) == text.size();
   return std::fclose(f) == 0 && wrote;
+}
+
+/// Writes motion's frames to csv_path (Motion::write_frames_csv) and the sidecar to csv_path +
+/// ".json". On failure prints "cannot write ..." to stderr and returns false.
+inline bool write_motion(const std::string& csv_path, const Motion& motion, const SidecarInfo& info) {
+  if (!motion.write_frames_csv(csv_path)) {
+    std::fprintf(stderr, "cannot write %s\n", csv_path.c_str());
+    return false;
+  }
+  if (!write_frames_sidecar(csv_path, info)) {
+    std::fprintf(stderr, "cannot write %s.json\n", csv_path.c_str());
+    return false;
+  }
+  return true;
 }
 
 }  // namespace topocoords_examples

@@ -25,6 +25,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <type_traits>
 #include <vector>
 
 #include "topocoords/coordinates.hpp"
@@ -106,14 +107,23 @@ struct SegmentEnds {
   const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>>* to_T = nullptr;
 };
 
+/// The points_at callback as the pointer track_segment takes (nullptr: none).
+template <class F>
+F* callback_pointer(F& f) {
+  return &f;
+}
+inline std::nullptr_t* callback_pointer(std::nullptr_t&) { return nullptr; }
+
 /// The segment loop shared by track_keyframe_segment and track_keyframes: options.frames steps
 /// at t = f / frames, then up to options.settle_frames steps at t = 1 until |q - q_end|_inf <=
 /// options.settle_tolerance; on_step(frame, q) after each step (frame 1-based, q after the step).
-template <class Scalar, class Solver, class Load, class OnStep>
+/// points_at: null (solve(q): certified on the linear prediction) or the caller's forward
+/// kinematics for solve(q, points_at) (certified on the real motion).
+template <class Scalar, class Solver, class Load, class OnStep, class PointsAt = std::nullptr_t>
 SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
                                     const std::vector<int>& tasks, const SegmentEnds<Scalar>& ends,
                                     const KeyframeTrackingOptions<Scalar>& options, Load& load,
-                                    OnStep& on_step) {
+                                    OnStep& on_step, PointsAt* points_at = nullptr) {
   const auto& from = ends.from;
   const auto& to = ends.to;
   const auto& q_end = ends.q_end;
@@ -162,7 +172,13 @@ SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
       step.set_weight(options.pose_task, options.pose_weight * t * t);
       step.set_kinematic_rows(options.pose_task, I, q_end - res.q);
     }
-    const auto& dq = step.solve(res.q);
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>* dq = nullptr;
+    if constexpr (std::is_same<PointsAt, std::nullptr_t>::value) {
+      static_cast<void>(points_at);
+      dq = &step.solve(res.q);
+    } else {
+      dq = &step.solve(res.q, *points_at);
+    }
     ++res.frames;
     if (settling) ++res.settle_frames;
     const StepStatus st = step.report().status;
@@ -171,7 +187,7 @@ SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
       return res;
     }
     if (st != StepStatus::Solved) ++res.failed_steps;
-    res.q += dq;
+    res.q += *dq;
     on_step(res.frames, res.q);
   }
   res.max_pose_gap = (res.q - q_end).cwiseAbs().maxCoeff();
@@ -227,6 +243,18 @@ std::vector<SegmentResult<Scalar>> track_keyframes(
     const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
     const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
     const KeyframeTrackingOptions<Scalar>& options, OnFrame&& on_frame) {
+  return track_keyframes(step, tasks, keyframes, coordinates, load, options, on_frame, nullptr);
+}
+
+/// track_keyframes whose steps are certified on the caller's motion: every step is
+/// step.solve(q, points_at) (docs/step.md, "Certified frames"), points_at(q_trial, points) the
+/// caller's forward kinematics (the callback of TopologyStep::solve). nullptr: solve(q).
+template <class Scalar, class Solver, class Load, class OnFrame, class PointsAt>
+std::vector<SegmentResult<Scalar>> track_keyframes(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
+    const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
+    const KeyframeTrackingOptions<Scalar>& options, OnFrame&& on_frame, PointsAt&& points_at) {
   std::vector<SegmentResult<Scalar>> results;
   bool ok = keyframes.size() >= 2 && coordinates.size() == keyframes.size() &&
             options.frames >= 1 && options.settle_frames >= 0;
@@ -257,7 +285,8 @@ std::vector<SegmentResult<Scalar>> track_keyframes(
     const detail::SegmentEnds<Scalar> ends{coordinates[k], coordinates[k + 1], keyframes[k],
                                            keyframes[k + 1], use_matrices ? &KM[k] : nullptr,
                                            use_matrices ? &KM[k + 1] : nullptr};
-    results.push_back(detail::track_segment(step, tasks, ends, options, load, on_step));
+    results.push_back(detail::track_segment(step, tasks, ends, options, load, on_step,
+                                            detail::callback_pointer(points_at)));
     if (!results.back().ok) break;
   }
   return results;
