@@ -1,37 +1,53 @@
 // bundle — a chain tangles with a moving bundle (section 3.3, eq. (11) of Ho & Komura 2009)
-// while it keeps away from two other chains (tangle avoidance) and nothing passes through
-// anything.
+// while it keeps away from two other chains (tangle avoidance) and nothing touches anything.
 //
 // Chains (metres): the bundle, three vertical strands of 12 segments (0.6 m tall) 0.03 m from
 // the bundle's axis, swaying on their own (each frame their points are given: a bend that grows
-// with height and turns slowly, a deformable partner); two more vertical strands 0.39 m from the
-// bundle's axis on the far side (avoid_0, avoid_1), also constant chains; and the controlled
-// chain C, 12 gimbal segments of 0.045 m (36 coordinates) from a fixed root 0.11 m beside the
-// bundle, straight and tangent to it at q = 0.
+// with height and turns slowly, a deformable partner); two more vertical strands on the far side
+// (avoid_0, avoid_1), also constant chains; and the controlled chain C, 12 gimbal segments of
+// 0.045 m (36 coordinates) from a fixed root 0.11 m beside the bundle, straight at q = 0.
+// Capsule radii: C kChainRadius, every strand kStrandRadius. Two placements of the avoided
+// strands, each run from the same start:
+//   wrap   at (0.30, +-0.25), 0.39 m from the bundle's axis: C wraps the bundle (mean writhe 1)
+//          and its writhe with them stays below the bound;
+//   bound  at (0.25, +-0.10), 0.27 m: wrapping further would tangle C with them; the bound
+//          binds (|w| held at the limit) and C stops half way round the bundle.
 //
 // Moving partners: each frame the step is given the partners' points of the NEXT frame (where
-// they will be when dq is applied), so T + J_T dq linearises the pair as it will be. (With this
-// slow sway, about 5e-4 m per frame at the top, this frame's points give the same outcome:
-// 0 penetrations, min distance 0.0061 m instead of 0.0062 m.)
+// they will be when dq is applied), so T + J_T dq linearises the pair as it will be.
 //
 // Control (TopologyStep, trust region 0.01, penetration bound s = 0.1):
 //   - add_bundle_tracking(C, bundle): the mean writhe of C with the three strands tracks a
 //     target raised by 0.01 per frame from its start value to 1 (with the sign C starts with);
 //     the spread rows (w_m - mean) -> 0 (eq. (11));
-//   - add_writhe_bound(C, avoid_k, 0.5): tangle avoidance;
-//   - guard pairs C / every other chain: the penetration bound (eq. (9)).
+//   - add_writhe_bound(C, avoid_k, 0.5): tangle avoidance, held on the actual writhe (every step
+//     is certified on the forward kinematics: solve(q, points_at));
+//   - guard pairs C / every other chain: the penetration bound (eq. (9)) and the step's distance
+//     guard (margin kGuardMargin = 0.02 m beyond the radii; see there).
 //
-// Output: a table every 40 frames and the RESULT line (last): the mean and the spread (standard
-// deviation) of the three writhes at the last frame, the largest |writhe| with the avoided
-// chains over all frames, and the penetrations over every consecutive frame pair and every pair
-// of the six chains (examples/common/motion.hpp).
+// Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
+// the mean and the spread (standard deviation) of the three writhes at the last frame; the
+// largest actual |writhe| with the avoided strands over all frames and the number of frames in
+// which it is within 0.01 of the bound (the bound binds); contacts = frame pairs whose swept
+// motion (points moving linearly between frames) cannot be certified to keep two capsules apart
+// (topocoords::swept_contact), over every pair of the six chains, both runs; min_distance = the
+// certified smallest distance between C's axis and any other strand's over both motions,
+// min_clearance the same between the capsules' surfaces.
 //   bundle [--frames PATH] [--svg PATH] [--quiet]
+// --frames PATH writes the wrap run to PATH and the bound run to PATH with _bound before the
+// extension (out.csv -> out_bound.csv), each with its sidecar.
+//
+// Last line: RESULT bundle mean_writhe=.. writhe_spread=.. max_avoided_writhe=..
+//            bound_mean_writhe=.. bound_max_avoided_writhe=.. bound_frames=.. contacts=..
+//            min_distance=.. min_clearance=..
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -45,9 +61,19 @@
 
 namespace {
 
+namespace ex = topocoords_examples;
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kStrandSegments = 12;
 constexpr double kStrandHeight = 0.6;
+constexpr double kAvoidLimit = 0.5;
+constexpr double kChainRadius = 0.005, kStrandRadius = 0.005;
+/// The guard's margin beyond the radii. The bundle sways into C by up to about 0.01 m while C
+/// lies beside it; inside the margin the guard keeps C from moving closer but pushes it out only
+/// at contact, so the default 0.01 m would leave almost no gap.
+constexpr double kGuardMargin = 0.02;
+constexpr int kFrames = 420;
+const std::vector<double> kRadii = {kChainRadius,  kStrandRadius, kStrandRadius,
+                                    kStrandRadius, kStrandRadius, kStrandRadius};
 
 /// A vertical strand from (x, y, 0) up to height kStrandHeight, bent at frame f by
 /// amplitude * (z / H)^2 in a direction that turns with time (the bundle sways).
@@ -75,15 +101,19 @@ double stddev(const std::vector<double>& v) {
   return std::sqrt(s / static_cast<double>(v.size()));
 }
 
-}  // namespace
+/// What one run did (measured from its frames).
+struct Run {
+  ex::Motion motion;  // chain 0 = C, 1..3 = the bundle, 4, 5 = the avoided strands
+  std::vector<double> w = std::vector<double>(3);  // C with the bundle strands, last frame
+  double mean_w = 0, spread = 0, sign = 1, max_avoided = 0;
+  int bound_frames = 0, not_solved = 0, failed = 0, contacts = 0, gli_jumps = 0;
+  double min_distance = 0, min_clearance = 0;
+};
 
-int main(int argc, char** argv) {
-  const auto opt =
-      topocoords_examples::parse_options(argc, argv, "[--frames PATH] [--svg PATH] [--quiet]");
-  if (!opt.ok) return 2;
-  if (opt.help) return 0;
-
-  // The controlled chain: a fixed base beside the bundle, turned to run along +y.
+/// C wraps the swaying bundle with the avoided strands rooted at avoid_roots (see the header);
+/// table: print a row every 40 frames.
+Run run_bundle(const std::vector<Eigen::Vector2d>& avoid_roots, bool table) {
+  // The controlled chain: a fixed base beside the bundle, turned to run along -y.
   topocoords::KinematicTree<double> tree;
   const int base = tree.add_fixed(topocoords::kRootLink, Eigen::Vector3d(-0.1, 0.05, 0.3), "base");
   Eigen::Matrix3d rz;
@@ -102,7 +132,6 @@ int main(int argc, char** argv) {
     const double a = 2 * kPi * m / 3;
     roots.emplace_back(r_bundle * std::cos(a), r_bundle * std::sin(a));
   }
-  const std::vector<Eigen::Vector2d> avoid_roots = {{0.30, 0.25}, {0.30, -0.25}};
   auto partners = [&](int f) {
     std::vector<Eigen::Matrix3Xd> out;
     for (const auto& r : roots) out.push_back(strand(r.x(), r.y(), f, sway));
@@ -113,16 +142,20 @@ int main(int argc, char** argv) {
   topocoords::TopologyStep<double> step(nq);
   step.settings().max_step = 0.01;
   step.settings().penetration_bound = 0.1;
+  step.settings().guard.margin = kGuardMargin;
   const int c = step.add_chain(chain.size());
-  std::vector<int> bundle_ids, avoid_ids, avoid_tasks;
+  std::vector<int> bundle_ids, avoid_ids;
   for (int m = 0; m < 3; ++m) bundle_ids.push_back(step.add_constant_chain(kStrandSegments + 1));
   for (int k = 0; k < 2; ++k) avoid_ids.push_back(step.add_constant_chain(kStrandSegments + 1));
+  step.set_chain_radius(c, kChainRadius);
+  for (int b : bundle_ids) step.set_chain_radius(b, kStrandRadius);
+  for (int a : avoid_ids) step.set_chain_radius(a, kStrandRadius);
   // Guards first: the bundle and bound tasks then reuse the guard pairs' writhe matrices (the
   // other order would compute each pair's matrix twice).
   for (int b : bundle_ids) step.add_guard_pair(c, b);
   for (int a : avoid_ids) step.add_guard_pair(c, a);
   const int mean_task = step.add_bundle_tracking(c, bundle_ids, 1.0, 1.0);
-  for (int a : avoid_ids) avoid_tasks.push_back(step.add_writhe_bound(c, a, 0.5));
+  for (int a : avoid_ids) step.add_writhe_bound(c, a, kAvoidLimit);
 
   Eigen::VectorXd q = Eigen::VectorXd::Zero(nq);
   topocoords::KinematicState<double> ks;
@@ -134,32 +167,32 @@ int main(int argc, char** argv) {
   };
   Eigen::Matrix3Xd P;
   Eigen::MatrixXd J;
-  topocoords_examples::Motion motion;
-  const int frames = 420;
-  double target = 0, sign = 1, max_avoided = 0;
-  int failed = 0;
-  std::vector<double> w(3);
-  if (!opt.quiet) {
+  Run run;
+  double target = 0;
+  std::vector<double>& w = run.w;
+  if (table) {
     std::printf("%6s %7s %8s %8s %8s %8s %8s %9s %9s %8s\n", "frame", "target", "mean", "w_b0",
                 "w_b1", "w_b2", "spread", "w_avoid0", "w_avoid1", "status");
   }
-  for (int f = 0; f <= frames; ++f) {
+  for (int f = 0; f <= kFrames; ++f) {
     topocoords::forward_kinematics_into(tree, q, ks);
     topocoords::chain_points_into(ks, chain, P);
     topocoords::chain_jacobian_into(tree, ks, chain, J);
     const auto others = partners(f);
-    topocoords_examples::Motion::Frame fr{P};
+    ex::Motion::Frame fr{P};
     fr.insert(fr.end(), others.begin(), others.end());
-    motion.add_frame(fr);
+    run.motion.add_frame(fr);
     for (int m = 0; m < 3; ++m)
       w[static_cast<std::size_t>(m)] = topocoords::writhe(P, others[static_cast<std::size_t>(m)]);
     const double wa0 = topocoords::writhe(P, others[3]), wa1 = topocoords::writhe(P, others[4]);
-    max_avoided = std::max({max_avoided, std::abs(wa0), std::abs(wa1)});
+    const double wa = std::max(std::abs(wa0), std::abs(wa1));
+    run.max_avoided = std::max(run.max_avoided, wa);
+    if (wa >= kAvoidLimit - 0.01) ++run.bound_frames;
     if (f == 0) {
-      sign = mean(w) < 0 ? -1 : 1;
+      run.sign = mean(w) < 0 ? -1 : 1;
       target = mean(w);
     }
-    if (f == frames) break;  // the last frame is measured, not stepped
+    if (f == kFrames) break;  // the last frame is measured, not stepped
     // The partners move on their own: the step sees them where they will be when dq has been
     // applied (frame f + 1), so its linearisation T + J_T dq is about the next frame's pair.
     const auto next = partners(f + 1);
@@ -170,58 +203,92 @@ int main(int argc, char** argv) {
     for (int k = 0; k < 2; ++k)
       step.set_chain_points(avoid_ids[static_cast<std::size_t>(k)],
                             next[static_cast<std::size_t>(3 + k)]);
-    target = sign * std::min(1.0, sign * target + 0.01);
+    target = run.sign * std::min(1.0, run.sign * target + 0.01);
     step.set_writhe_target(mean_task, target);
     const Eigen::VectorXd& dq = step.solve(q, points_at);
     const auto status = step.report().status;
     if (status == topocoords::StepStatus::InvalidInput ||
         status == topocoords::StepStatus::QpFailed)
-      ++failed;
-    if (!opt.quiet && f % 40 == 0) {
+      ++run.failed;
+    if (status != topocoords::StepStatus::Solved) ++run.not_solved;
+    if (table && f % 40 == 0) {
       std::printf("%6d %7.3f %8.4f %8.4f %8.4f %8.4f %8.4f %9.4f %9.4f %8s\n", f, target, mean(w),
                   w[0], w[1], w[2], stddev(w), wa0, wa1, topocoords::to_string(status));
     }
     q += dq;
   }
-  const double mean_w = sign * mean(w), spread = stddev(w);
+  run.mean_w = run.sign * mean(w);
+  run.spread = stddev(w);
 
-  std::vector<std::pair<std::size_t, std::size_t>> pairs;
+  std::vector<std::pair<std::size_t, std::size_t>> pairs, c_pairs;
   for (std::size_t a = 0; a < 6; ++a)
     for (std::size_t b = a + 1; b < 6; ++b) pairs.emplace_back(a, b);
-  const int penetrations = motion.count_penetrations(pairs);
+  for (std::size_t b = 1; b < 6; ++b) c_pairs.emplace_back(0, b);
+  run.contacts = run.motion.count_contacts(pairs, kRadii);
+  run.gli_jumps = run.motion.count_penetrations(pairs);
+  run.min_distance = run.motion.min_swept_clearance(c_pairs);
+  run.min_clearance = run.motion.min_swept_clearance(c_pairs, kRadii);
+  return run;
+}
+
+void print_summary(const char* name, const Run& r, const std::vector<Eigen::Vector2d>& avoid) {
+  std::printf("%s: last frame w = %.4f %.4f %.4f (mean %.4f, std %.4f), tangled with sign %+.0f\n",
+              name, r.w[0], r.w[1], r.w[2], r.sign * r.mean_w, r.spread, r.sign);
+  std::printf("  avoided strands %.2f m from the bundle axis: largest |w| %.4f (bound %.2f), "
+              "within 0.01 of the bound in %d of %d frames\n",
+              avoid[0].norm(), r.max_avoided, kAvoidLimit, r.bound_frames, kFrames + 1);
+  std::printf("  swept contacts %d (capsules: C r = %.3f m, strands r = %.3f m); GLI jumps > 0.5 "
+              "%d; min distance C to the other strands (swept, certified) %.4f m, %.4f m between "
+              "the surfaces; steps not Solved %d, failed %d\n",
+              r.contacts, kChainRadius, kStrandRadius, r.gli_jumps, r.min_distance,
+              r.min_clearance, r.not_solved, r.failed);
+}
+
+ex::SidecarInfo sidecar(const Run& r, const std::string& title) {
+  ex::SidecarInfo side =
+      ex::sidecar_for(r.motion, title, {"C", "bundle 0", "bundle 1", "bundle 2", "avoid 0", "avoid 1"},
+                      {{0, 1}, {0, 2}, {0, 3}, {0, 4}, {0, 5}});
+  side.radii = kRadii;
+  return side;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const auto opt = ex::parse_options(argc, argv, "[--frames PATH] [--svg PATH] [--quiet]");
+  if (!opt.ok) return 2;
+  if (opt.help) return 0;
+
+  const std::vector<Eigen::Vector2d> wrap_roots = {{0.30, 0.25}, {0.30, -0.25}};
+  const std::vector<Eigen::Vector2d> bound_roots = {{0.25, 0.10}, {0.25, -0.10}};
+  if (!opt.quiet) std::printf("wrap: the avoided strands at (0.30, +-0.25)\n");
+  const Run wrap = run_bundle(wrap_roots, !opt.quiet);
+  if (!opt.quiet) std::printf("\nbound: the avoided strands moved in to (0.25, +-0.10)\n");
+  const Run bound = run_bundle(bound_roots, !opt.quiet);
+  const int contacts = wrap.contacts + bound.contacts;
+  const double min_distance = std::min(wrap.min_distance, bound.min_distance);
+  const double min_clearance = std::min(wrap.min_clearance, bound.min_clearance);
   if (!opt.quiet) {
-    for (const auto& pr : pairs)
-      for (const auto& e : motion.penetration_events(pr.first, pr.second))
-        std::printf("penetration: chains %zu/%zu frame %zu segments %ld/%ld GLI jump %+.3f\n",
-                    pr.first, pr.second, e.frame, static_cast<long>(e.seg_a),
-                    static_cast<long>(e.seg_b), e.jump);
+    std::printf("\n");
+    print_summary("wrap", wrap, wrap_roots);
+    print_summary("bound", bound, bound_roots);
   }
-  double min_dist = 1e300;
-  for (std::size_t b = 1; b < 6; ++b) min_dist = std::min(min_dist, motion.min_distance(0, b));
-  if (!opt.quiet) {
-    std::printf("\nlast frame: w = %.4f %.4f %.4f (mean %.4f, std %.4f), tangled with sign %+.0f\n",
-                w[0], w[1], w[2], mean(w), spread, sign);
-    std::printf("min distance C to the other chains %.4f m; failed steps %d; %d frames\n", min_dist,
-                failed, frames);
-  }
-  if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
-    std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
-    return 1;
-  }
-  if (!opt.frames_path.empty() &&
-      !topocoords_examples::write_frames_sidecar(
-          opt.frames_path,
-          topocoords_examples::sidecar_for(
-              motion, "bundle", {"C", "bundle 0", "bundle 1", "bundle 2", "avoid 0", "avoid 1"},
-              {{0, 1}, {0, 2}, {0, 3}, {0, 4}, {0, 5}}))) {
-    std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
-    return 1;
+  if (!opt.frames_path.empty()) {
+    const std::string bp = ex::frames_path_with_suffix(opt.frames_path, "_bound");
+    if (!ex::write_motion(opt.frames_path, wrap.motion, sidecar(wrap, "bundle: wrap")) ||
+        !ex::write_motion(bp, bound.motion, sidecar(bound, "bundle: the bound binds")))
+      return 1;
+    if (!opt.quiet) std::printf("wrote %s, %s (and their .json)\n", opt.frames_path.c_str(), bp.c_str());
   }
   if (!opt.svg_path.empty()) {
-    topocoords_examples::SvgOptions so;
+    ex::SvgOptions so;
     so.title = "bundle: a chain tangles with a swaying bundle of three strands (eq. (11))";
     so.subtitle = "mean writhe -> 1, spread -> 0; |writhe| <= 0.5 with the two avoided strands";
-    so.row_titles = {"topology control: add_bundle_tracking + add_writhe_bound"};
+    char t1[160];
+    std::snprintf(t1, sizeof t1,
+                  "avoided strands moved in: the bound binds (|w| %.3f), C stops at mean writhe %.2f",
+                  bound.max_avoided, bound.mean_w);
+    so.row_titles = {"add_bundle_tracking + add_writhe_bound: C wraps the bundle", t1};
     so.chain_names = {"C", "bundle 0", "bundle 1", "bundle 2", "avoid 0", "avoid 1"};
     // Oblique view: turned 35 degrees about z, looking 25 degrees down.
     const double az = 35 * kPi / 180, el = 25 * kPi / 180;
@@ -231,14 +298,20 @@ int main(int argc, char** argv) {
     so.view.row(0) = right.transpose();
     so.view.row(1) = up.transpose();
     so.view.row(2) = right.cross(up).transpose();
-    const auto doc = topocoords_examples::svg_motions({&motion}, so);
+    const auto doc = ex::svg_motions({&wrap.motion, &bound.motion}, so);
     if (!doc.write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;
     }
+    if (!opt.quiet) std::printf("wrote %s\n", opt.svg_path.c_str());
   }
-  std::printf(
-      "RESULT bundle mean_writhe=%.4f writhe_spread=%.4f max_avoided_writhe=%.4f penetrations=%d\n",
-      mean_w, spread, max_avoided, penetrations);
-  return 0;
+  std::printf("RESULT bundle mean_writhe=%.4f writhe_spread=%.4f max_avoided_writhe=%.4f "
+              "bound_mean_writhe=%.4f bound_max_avoided_writhe=%.4f bound_frames=%d contacts=%d "
+              "min_distance=%.4f min_clearance=%.4f\n",
+              wrap.mean_w, wrap.spread, wrap.max_avoided, bound.mean_w, bound.max_avoided,
+              bound.bound_frames, contacts, min_distance, min_clearance);
+  const bool ok = wrap.mean_w >= 0.95 && wrap.max_avoided <= kAvoidLimit &&
+                  bound.max_avoided <= kAvoidLimit && bound.bound_frames > 0 && contacts == 0 &&
+                  wrap.failed == 0 && bound.failed == 0;
+  return ok ? 0 : 1;
 }
