@@ -17,9 +17,11 @@
 //           t = f / kRamp (writhe linear from 0; the density and centre of the target fixed);
 //   settle  up to kSettle more steps at the full target, until |dq|_inf < 1e-4.
 // TopologyStep: one tracked pair (weight kTrackWeight = 10, penetration bound s = 0.2 on every
-// entry), joint limits, trust region max_step = 0.1, and the step's contact safety with its
-// defaults: the tracked pair is guarded (distance rows, margin 0.01 segment) and every step is
-// certified on the forward kinematics (solve(q, points_at)). The example adds no rows of its own:
+// entry), joint limits, trust region max_step = 0.1, capsules of radius kRadius = 0.05 segment on
+// both chains, and the step's contact safety: the tracked pair is guarded (distance rows, margin
+// 0.01 segment beyond the radii, activation kActivation = 0.5 segment: the guard's lengths are in
+// the chains' units) and every step is certified on the forward kinematics (solve(q,
+// points_at)). The example adds no rows of its own:
 // the writhe-matrix bound alone cannot see two segments approaching within a common plane (T_ij
 // stays ~0 until they touch) and the straight start is exactly such a plane; the guard does. The
 // same targets are run again without it (settings().guard.enabled = false,
@@ -30,12 +32,14 @@
 // Achieved coordinates: topology_coordinates of the final writhe matrix. Errors: |w - w_t|,
 // |density_difference(d, d_t)| (radians; densities are axis angles modulo pi), |c - c_t|_2
 // (segments). Contacts: frame pairs whose swept motion (points moving linearly between frames)
-// cannot be certified to keep the two chains apart (topocoords::swept_contact's lower bound <= 0:
-// the chains are lines, radius 0), over every frame pair of every target's motion;
-// min_distance: the certified minimum distance over all targets' motions (segments).
+// cannot be certified to keep the two capsules apart (topocoords::swept_contact's lower bound
+// <= 2 kRadius), over every frame pair of every target's motion; pass-throughs: the same with
+// radius 0 (the axes themselves meet); min_distance: the certified minimum distance of the axes
+// over all targets' motions (segments; contact below 0.1).
 //
 // Last line: RESULT twist_chains targets=6 max_writhe_error=.. max_density_error=..
 //            max_center_error=.. contacts=.. min_distance=.. unguarded_contacts=..
+//            unguarded_pass_throughs=..
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #endif
@@ -71,6 +75,11 @@ const int kSegments = 10;
 const int kRamp = 300;
 const int kSettle = 700;
 const double kTrackWeight = 10.0;
+/// Capsule radius of both chains (segments): contact below 2 kRadius between the axes.
+const double kRadius = 0.05;
+/// The guard's activation gap in segments (its default, 0.1, is meant for metres: a tenth of a
+/// segment here, while one step may move a chain's tip by a segment).
+const double kActivation = 0.5;
 
 struct Target {
   Coords c;
@@ -80,7 +89,7 @@ struct Target {
 struct Outcome {
   Coords achieved;
   double ew = 0, ed = 0, ec = 0;
-  int steps = 0, not_solved = 0, shortened = 0, contacts = 0, gli_jumps = 0;
+  int steps = 0, not_solved = 0, shortened = 0, contacts = 0, pass_throughs = 0, gli_jumps = 0;
   double min_distance = 0, max_T = 0;
 };
 
@@ -101,6 +110,9 @@ Outcome run_target(Scene& sc, const Coords& target, bool guarded, ex::Motion& m)
   const int cb = step.add_chain(sc.B.size(), sc.B.coordinates());
   const int pair = step.add_pair_tracking(ca, cb, kTrackWeight);
   step.set_joint_limits(sc.lo, sc.hi);
+  step.set_chain_radius(ca, kRadius);
+  step.set_chain_radius(cb, kRadius);
+  step.settings().guard.activation = kActivation;
   if (!guarded) {
     step.settings().guard.enabled = false;
     step.settings().certify.enabled = false;
@@ -142,7 +154,8 @@ Outcome run_target(Scene& sc, const Coords& target, bool guarded, ex::Motion& m)
   out.ew = std::abs(out.achieved.writhe - target.writhe);
   out.ed = std::abs(topocoords::density_difference(out.achieved.density, target.density));
   out.ec = (out.achieved.center - target.center).norm();
-  out.contacts = m.count_contacts(0, 1, 0.0);
+  out.contacts = m.count_contacts(0, 1, 2 * kRadius);
+  out.pass_throughs = m.count_contacts(0, 1, 0.0);
   out.gli_jumps = m.count_penetrations(0, 1);
   out.min_distance = m.min_swept_distance(0, 1);
   return out;
@@ -193,7 +206,7 @@ int main(int argc, char** argv) {
 
   double mw = 0, md = 0, mc = 0, min_d = std::numeric_limits<double>::infinity();
   double bw = 0, bd = 0, bc = 0, bare_min = std::numeric_limits<double>::infinity();
-  int contacts = 0, bare_contacts = 0, not_solved = 0;
+  int contacts = 0, bare_contacts = 0, bare_pass = 0, not_solved = 0;
   for (std::size_t k = 0; k < targets.size(); ++k) {
     const Outcome &o = outcomes[k], &b = bare[k];
     mw = std::max(mw, o.ew);
@@ -207,6 +220,7 @@ int main(int argc, char** argv) {
     bc = std::max(bc, b.ec);
     bare_min = std::min(bare_min, b.min_distance);
     bare_contacts += b.contacts;
+    bare_pass += b.pass_throughs;
   }
   const double secs =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
@@ -216,29 +230,31 @@ int main(int argc, char** argv) {
                 "joints, %ld DOF, roots 0.5 apart)\n\n",
                 kSegments, static_cast<long>(nq));
     std::printf("%-39s| achieved with the guard (w, d, c)   err w  err d  err c  steps short "
-                "contacts min dist | without the guard: err w  err d  err c  contacts min dist\n",
+                "contacts min dist | without the guard: err w  err d  err c  contacts pass min dist\n",
                 "target (w, d, c)");
     for (std::size_t k = 0; k < targets.size(); ++k) {
       const Outcome &o = outcomes[k], &b = bare[k];
       std::printf("%-39s| %+6.3f %+6.3f (%+5.2f,%+5.2f)  %.4f %.4f %.4f %5d %5d %8d %8.4f | "
-                  "                   %.4f %.4f %.4f %8d %8.4f\n",
+                  "                   %.4f %.4f %.4f %8d %4d %8.4f\n",
                   targets[k].name, o.achieved.writhe, o.achieved.density, o.achieved.center(0),
                   o.achieved.center(1), o.ew, o.ed, o.ec, o.steps, o.shortened, o.contacts,
-                  o.min_distance, b.ew, b.ed, b.ec, b.contacts, b.min_distance);
+                  o.min_distance, b.ew, b.ed, b.ec, b.contacts, b.pass_throughs, b.min_distance);
     }
-    std::printf("%-39s| %-33s %.4f %.4f %.4f %5s %5s %8d %8.4f | %19s%.4f %.4f %.4f %8d %8.4f\n",
+    std::printf("%-39s| %-33s %.4f %.4f %.4f %5s %5s %8d %8.4f | %19s%.4f %.4f %.4f %8d %4d "
+                "%8.4f\n",
                 "max / total / min", "", mw, md, mc, "", "", contacts, min_d, "", bw, bd, bc,
-                bare_contacts, bare_min);
+                bare_contacts, bare_pass, bare_min);
     int gli_jumps = 0, bare_jumps = 0;
     for (std::size_t k = 0; k < targets.size(); ++k) {
       gli_jumps += outcomes[k].gli_jumps;
       bare_jumps += bare[k].gli_jumps;
     }
-    std::printf("\ncontacts: frame pairs whose swept motion may bring the chains (lines) together "
-                "(swept_contact's certified lower bound <= 0);\nmin dist: certified minimum over "
-                "the motion (segments). GLI jumps > 0.5 for comparison: %d with the guard, %d "
+    std::printf("\ncontacts: frame pairs whose swept motion may bring the capsules (radius %.2f) "
+                "together (swept_contact's certified lower bound <= %.2f); pass: the same at "
+                "radius 0 (the axes meet);\nmin dist: certified minimum axis distance over the "
+                "motion (segments). GLI jumps > 0.5 for comparison: %d with the guard, %d "
                 "without.\n",
-                gli_jumps, bare_jumps);
+                kRadius, 2 * kRadius, gli_jumps, bare_jumps);
     std::printf("steps not Solved with the guard: %d; 'short': steps the certification scaled "
                 "down.\ntolerances: writhe 0.05, density 0.2 rad, centre 0.5 segments (|c - c_t|_2); "
                 "%d steps in %.2f s\n",
@@ -247,8 +263,10 @@ int main(int argc, char** argv) {
   if (!opt.frames_path.empty()) {
     for (std::size_t k = 0; k < motions.size(); ++k) {
       const std::string path = ex::frames_path_with_suffix(opt.frames_path, "_" + std::to_string(k + 1));
-      ex::SidecarInfo side = ex::sidecar_for(motions[k], std::string("twist_chains, target ") + targets[k].name,
-                                             {"chain 1", "chain 2"}, {{0, 1}});
+      ex::SidecarInfo side = ex::sidecar_for(
+          motions[k], std::string("twist_chains, target ") + targets[k].name, {"chain 1", "chain 2"},
+          {{0, 1}});
+      side.radii = {kRadius, kRadius};
       if (!ex::write_motion(path, motions[k], side)) return 1;
       if (!opt.quiet) std::printf("wrote %s\n", path.c_str());
     }
@@ -282,7 +300,8 @@ int main(int argc, char** argv) {
   }
   const bool ok = mw <= 0.05 && md <= 0.2 && mc <= 0.5 && contacts == 0;
   std::printf("RESULT twist_chains targets=%zu max_writhe_error=%.4f max_density_error=%.4f "
-              "max_center_error=%.4f contacts=%d min_distance=%.4f unguarded_contacts=%d\n",
-              targets.size(), mw, md, mc, contacts, min_d, bare_contacts);
+              "max_center_error=%.4f contacts=%d min_distance=%.4f unguarded_contacts=%d "
+              "unguarded_pass_throughs=%d\n",
+              targets.size(), mw, md, mc, contacts, min_d, bare_contacts, bare_pass);
   return ok ? 0 : 1;
 }
