@@ -1,6 +1,6 @@
 // octopus — Fig. 16 of Ho & Komura 2009: an octopus whose eight legs each reach a moving target
 // (a fish) while no two legs tangle (|writhe| <= 0.5 for every pair, section 3.3) and nothing
-// passes through anything.
+// touches anything.
 //
 // Model: make_octopus() — a fixed mantle, 8 legs of 12 gimbal segments (288 coordinates),
 // tapering from 0.12 m (leg length 0.95 m), spread in the horizontal plane at q = 0.
@@ -10,16 +10,22 @@
 // Step (TopologyStep, 288 coordinates, trust region 0.02 rad):
 //   - kinematic rows: the 8 tips, 24 soft rows of weight 100, r = the tip's way to its fish,
 //     capped at 0.01 m per frame (point_jacobian of the tip link);
-//   - tangle avoidance: add_writhe_bound for all 28 leg pairs, limit 0.49 (0.5 minus a margin
-//     for the linearisation);
-//   - penetration: add_guard_pair for all 28 leg pairs (s = 0.2);
+//   - tangle avoidance: add_writhe_bound for all 28 leg pairs, limit 0.5, held on the actual
+//     writhe: every step is certified on the forward kinematics (solve(q, points_at));
+//   - penetration and contact: add_guard_pair for all 28 leg pairs (s = 0.2) and the step's
+//     distance guard (defaults) on legs of capsule radius kLegRadius;
 //   - far_distance = 0.1 m: pairs whose bounding boxes are farther apart are skipped that frame
 //     (report().skipped_pairs; the step puts a pair back if dq could bring it within 0.1 m).
 // Measured from the recorded frames (not from the step): the tip errors at the last frame in leg
-// lengths, the largest |writhe| of any leg pair over all frames, the penetrations over every
-// consecutive frame pair and every leg pair (examples/common/motion.hpp), and the median of
-// std::chrono time around step.solve.
+// lengths, the largest |writhe| of any leg pair over all frames, contacts = frame pairs whose
+// swept motion (points moving linearly between frames) cannot be certified to keep two legs'
+// capsules apart (topocoords::swept_contact), over every leg pair; min_distance = the certified
+// smallest distance between two legs' axes over the motion, min_clearance between their
+// surfaces (examples/common/motion.hpp); and the median of std::chrono time around step.solve.
 //   octopus [--frames PATH] [--svg PATH] [--quiet]
+//
+// Last line: RESULT octopus legs=8 dof=288 max_target_error=.. max_leg_pair_writhe=..
+//            contacts=.. min_distance=.. min_clearance=.. step_ms_median=..
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -42,9 +48,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kLegs = 8;
-// The bound holds for the linear prediction w + dw; 0.01 below 0.5 absorbs the second-order
-// error (with 0.5 itself the measured maximum was 0.500002).
-constexpr double kLimit = 0.49;
+constexpr double kLimit = 0.5;
+constexpr double kLegRadius = 0.015;  // one capsule radius per leg (the legs taper visually only)
 
 /// Fish i at frame f: a small loop about a centre below and outside leg fish_leg(i).
 Eigen::Vector3d fish(int i, int f) {
@@ -78,6 +83,7 @@ int main(int argc, char** argv) {
   step.settings().far_distance = 0.1;
   std::vector<int> ids;
   for (const auto& leg : legs) ids.push_back(step.add_chain(leg.size(), leg.coordinates()));
+  for (int id : ids) step.set_chain_radius(id, kLegRadius);
   std::vector<std::pair<std::size_t, std::size_t>> leg_pairs;
   for (int a = 0; a < kLegs; ++a)
     for (int b = a + 1; b < kLegs; ++b) {
@@ -92,7 +98,14 @@ int main(int argc, char** argv) {
   step.set_joint_limits(tree.lower_limits(), tree.upper_limits());
 
   Eigen::VectorXd q = Eigen::VectorXd::Zero(nq);
-  topocoords::KinematicState<double> ks;
+  topocoords::KinematicState<double> ks, ks_trial;
+  // The forward kinematics as the step's certification callback: every leg at q_trial.
+  auto points_at = [&](const Eigen::VectorXd& q_trial, std::vector<Eigen::Matrix3Xd>& points) {
+    topocoords::forward_kinematics_into(tree, q_trial, ks_trial);
+    for (int i = 0; i < kLegs; ++i)
+      topocoords::chain_points_into(ks_trial, legs[static_cast<std::size_t>(i)],
+                                    points[static_cast<std::size_t>(ids[static_cast<std::size_t>(i)])]);
+  };
   std::vector<Eigen::Matrix3Xd> P(kLegs);
   std::vector<Eigen::MatrixXd> J(kLegs);
   Eigen::MatrixXd K(3 * kLegs, nq), Jtip(3, nq);
@@ -105,7 +118,7 @@ int main(int argc, char** argv) {
   std::vector<double> step_ms;
   double max_pair_writhe = 0;
   std::pair<std::size_t, std::size_t> worst_pair{0, 0};
-  int failed = 0, relaxed = 0;
+  int failed = 0, relaxed = 0, not_solved = 0, backtracks = 0;
   long skipped_total = 0;
   std::vector<double> err(kLegs);
   if (!opt.quiet) {
@@ -147,7 +160,7 @@ int main(int argc, char** argv) {
                      J[static_cast<std::size_t>(i)]);
     step.set_kinematic_rows(reach, K, r);
     const auto t0 = std::chrono::steady_clock::now();
-    const Eigen::VectorXd& dq = step.solve(q);
+    const Eigen::VectorXd& dq = step.solve(q, points_at);
     const auto t1 = std::chrono::steady_clock::now();
     step_ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
     const auto status = step.report().status;
@@ -155,6 +168,8 @@ int main(int argc, char** argv) {
         status == topocoords::StepStatus::QpFailed)
       ++failed;
     if (status == topocoords::StepStatus::KinematicsRelaxed) ++relaxed;
+    if (status != topocoords::StepStatus::Solved) ++not_solved;
+    backtracks += step.report().backtracks;
     skipped_total += static_cast<long>(step.report().skipped_pairs);
     if (!opt.quiet && f % 40 == 0) {
       double mean_err = 0;
@@ -167,7 +182,11 @@ int main(int argc, char** argv) {
     q += dq;
   }
   const double max_err = *std::max_element(err.begin(), err.end());
-  const int penetrations = motion.count_penetrations(leg_pairs);
+  const std::vector<double> radii(kLegs, kLegRadius);
+  const int contacts = motion.count_contacts(leg_pairs, radii);
+  const int gli_jumps = motion.count_penetrations(leg_pairs);
+  const double min_distance = motion.min_swept_clearance(leg_pairs);
+  const double min_clearance = motion.min_swept_clearance(leg_pairs, radii);
   std::vector<double> sorted = step_ms;
   std::sort(sorted.begin(), sorted.end());
   const double median_ms = sorted.empty() ? 0 : sorted[sorted.size() / 2];
@@ -177,24 +196,21 @@ int main(int argc, char** argv) {
     std::printf("\nlast frame tip errors (leg lengths, leg = %.3f m):", leg_length);
     for (double e : err) std::printf(" %.4f", e);
     std::printf(
-        "\nsteps %d, failed %d, kinematics relaxed %d; pairs skipped by the far rule: %.1f "
-        "of 28 per frame on average; step ms min %.3f median %.3f max %.3f\n",
-        frames, failed, relaxed, static_cast<double>(skipped_total) / frames, sorted.front(),
-        median_ms, sorted.back());
-  }
-  if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
-    std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
-    return 1;
+        "\nsteps %d, failed %d, kinematics relaxed %d, not Solved %d, certification halvings "
+        "%d; pairs skipped by the far rule: %.1f of 28 per frame on average; step ms min %.3f "
+        "median %.3f max %.3f\n",
+        frames, failed, relaxed, not_solved, backtracks,
+        static_cast<double>(skipped_total) / frames, sorted.front(), median_ms, sorted.back());
+    std::printf("swept contacts %d (capsules r = %.3f m); GLI jumps > 0.5 %d; min leg-leg distance "
+                "(swept, certified) %.4f m, %.4f m between the surfaces\n",
+                contacts, kLegRadius, gli_jumps, min_distance, min_clearance);
   }
   if (!opt.frames_path.empty()) {
     std::vector<std::string> names;
     for (int i = 0; i < kLegs; ++i) names.push_back("leg " + std::to_string(i));
-    if (!topocoords_examples::write_frames_sidecar(
-            opt.frames_path,
-            topocoords_examples::sidecar_for(motion, "octopus", names, {{0, 1}}))) {
-      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
-      return 1;
-    }
+    auto side = topocoords_examples::sidecar_for(motion, "octopus", names, {{0, 1}});
+    side.radii = radii;
+    if (!topocoords_examples::write_motion(opt.frames_path, motion, side)) return 1;
   }
   if (!opt.svg_path.empty()) {
     topocoords_examples::SvgOptions so;
@@ -214,7 +230,9 @@ int main(int argc, char** argv) {
   }
   std::printf(
       "RESULT octopus legs=8 dof=%ld max_target_error=%.4f max_leg_pair_writhe=%.6f "
-      "penetrations=%d step_ms_median=%.3f\n",
-      static_cast<long>(nq), max_err, max_pair_writhe, penetrations, median_ms);
-  return 0;
+      "contacts=%d min_distance=%.4f min_clearance=%.4f step_ms_median=%.3f\n",
+      static_cast<long>(nq), max_err, max_pair_writhe, contacts, min_distance, min_clearance,
+      median_ms);
+  const bool ok = max_pair_writhe <= kLimit && contacts == 0 && failed == 0;
+  return ok ? 0 : 1;
 }
