@@ -347,6 +347,77 @@ TEST_CASE("track_keyframes: defaults equal track_keyframe_segment; keyframe matr
   }
 }
 
+TEST_CASE("track_keyframes with points_at: every step certified on the caller's kinematics; "
+          "nullptr is solve(q)") {
+  KeyframeScene s;
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(-0.25, 0.25);
+  Eigen::VectorXd q0(s.nq), q1(s.nq);
+  for (Eigen::Index i = 0; i < s.nq; ++i) {
+    q0(i) = u(rng);
+    q1(i) = q0(i) + u(rng);
+  }
+  const auto c0 = s.coords(q0), c1 = s.coords(q1);
+  auto make_load = [&s](KeyframeStep& k) {
+    return [&s, &k](const Eigen::VectorXd& q) {
+      topocoords::forward_kinematics_into(s.tree, q, s.ks);
+      k.step.set_chain(k.ca, topocoords::chain_points(s.ks, s.A),
+                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.A));
+      k.step.set_chain(k.cb, topocoords::chain_points(s.ks, s.B),
+                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.B));
+    };
+  };
+  topocoords::KeyframeTrackingOptions<double> opt;
+  opt.frames = 25;
+  opt.settle_frames = 10;
+  // Without a callback (the 7-argument form) and with nullptr: the same steps.
+  std::vector<Eigen::VectorXd> plain, with_null, with_fk;
+  {
+    KeyframeStep k(s);
+    opt.pose_task = k.pose;
+    topocoords::track_keyframes(k.step, std::vector<int>{k.pair}, std::vector<Eigen::VectorXd>{q0, q1},
+                                {{c0}, {c1}}, make_load(k), opt,
+                                [&](int, int, const Eigen::VectorXd& q) { plain.push_back(q); });
+  }
+  {
+    KeyframeStep k(s);
+    opt.pose_task = k.pose;
+    topocoords::track_keyframes(k.step, std::vector<int>{k.pair}, std::vector<Eigen::VectorXd>{q0, q1},
+                                {{c0}, {c1}}, make_load(k), opt,
+                                [&](int, int, const Eigen::VectorXd& q) { with_null.push_back(q); },
+                                nullptr);
+  }
+  REQUIRE(plain.size() == with_null.size());
+  for (std::size_t f = 0; f < plain.size(); ++f) CHECK((plain[f] - with_null[f]).norm() == 0);
+  // With the forward kinematics: called at least once per step, every step certified.
+  KeyframeStep k(s);
+  opt.pose_task = k.pose;
+  topocoords::KinematicState<double> ks_trial;
+  int calls = 0;
+  auto points_at = [&](const Eigen::VectorXd& q_trial, std::vector<Eigen::Matrix3Xd>& points) {
+    ++calls;
+    topocoords::forward_kinematics_into(s.tree, q_trial, ks_trial);
+    topocoords::chain_points_into(ks_trial, s.A, points[static_cast<std::size_t>(k.ca)]);
+    topocoords::chain_points_into(ks_trial, s.B, points[static_cast<std::size_t>(k.cb)]);
+  };
+  int certified = 0;
+  const auto res = topocoords::track_keyframes(
+      k.step, std::vector<int>{k.pair}, std::vector<Eigen::VectorXd>{q0, q1}, {{c0}, {c1}},
+      make_load(k), opt,
+      [&](int, int, const Eigen::VectorXd& q) {
+        with_fk.push_back(q);
+        if (k.step.report().certified) ++certified;
+      },
+      points_at);
+  REQUIRE(res.size() == 1);
+  CAPTURE(res[0].frames, calls, certified);
+  CHECK(res[0].ok);
+  CHECK(res[0].failed_steps == 0);
+  CHECK(calls >= res[0].frames);
+  CHECK(certified == res[0].frames);
+  CHECK(static_cast<int>(with_fk.size()) == res[0].frames);
+}
+
 TEST_CASE("track_keyframes: mismatched sizes fail the precondition") {
   KeyframeScene s;
   KeyframeStep k(s);

@@ -14,7 +14,9 @@
 //                                     end of each segment (so the final snap jumps no gap),
 //                                     optional keyframe writhe matrices (targets that are the
 //                                     keyframes' own T at both ends of a segment), a per-frame
-//                                     callback; one SegmentResult per segment.
+//                                     callback; one SegmentResult per segment. With a last
+//                                     argument points_at (the caller's forward kinematics) every
+//                                     step is solve(q, points_at): certified on the real motion.
 //
 // The keyframes' coordinates come from the caller's kinematics: topology_coordinates(T) of the
 // writhe matrix of each controlled pair at the keyframe's q (the step's writhe(task) after a
