@@ -4,6 +4,10 @@
 //   coordinates                    prints the table and a text picture of each writhe matrix
 //   coordinates --svg DIR/         also writes DIR/coordinates_<twist>.svg heat maps
 //   coordinates --svg PREFIX       ... or PREFIX<twist>.svg
+//   coordinates --frames PATH      also the three twisted pairs as one-frame CSVs
+//                                  "frame,chain,point,x,y,z" (PATH with _helix, _swapped,
+//                                  _strands before the extension) and their sidecars
+//   coordinates --quiet            only the RESULT line (and what --svg / --frames wrote: none)
 //   coordinates --reachable [--svg DIR/]   the reachable region of desired_writhe_matrix for
 //                                  n = 6, 10, 16 (markdown table; with --svg also a figure)
 //
@@ -18,6 +22,7 @@
 #endif
 #include <chrono>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 #include <cstring>
 #include <string>
@@ -25,6 +30,8 @@
 
 #include <Eigen/Core>
 
+#include "common/motion.hpp"
+#include "common/sidecar.hpp"
 #include "common/svg.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
@@ -33,6 +40,19 @@
 namespace {
 
 const double kPi = 3.14159265358979323846;
+
+/// --quiet: say() prints nothing (the RESULT line is printed with std::printf).
+bool quiet_output = false;
+#if defined(__GNUC__)
+__attribute__((format(printf, 1, 2)))
+#endif
+void say(const char* format, ...) {
+  if (quiet_output) return;
+  va_list args;
+  va_start(args, format);
+  std::vfprintf(stdout, format, args);
+  va_end(args);
+}
 
 // ---- chain builders -------------------------------------------------------------------------
 
@@ -69,7 +89,7 @@ void print_picture(const Eigen::MatrixXd& T, int max_rows, int max_cols) {
   for (Eigen::Index j = 0; j < n2; ++j)
     for (Eigen::Index i = 0; i < n1; ++i) B(i / br, j / bc) += std::abs(T(i, j));
   const double m = B.maxCoeff();
-  std::printf("      +%s+  chain 2 segments ->\n",
+  say("      +%s+  chain 2 segments ->\n",
               std::string(static_cast<size_t>(c), '-').c_str());
   for (Eigen::Index i = 0; i < r; ++i) {
     std::string line;
@@ -77,9 +97,9 @@ void print_picture(const Eigen::MatrixXd& T, int max_rows, int max_cols) {
       const int k = m > 0 ? static_cast<int>(std::lround(9 * B(i, j) / m)) : 0;
       line += ramp[k];
     }
-    std::printf("      |%s|%s\n", line.c_str(), i == 0 ? "  chain 1 segments (down)" : "");
+    say("      |%s|%s\n", line.c_str(), i == 0 ? "  chain 1 segments (down)" : "");
   }
-  std::printf("      +%s+  (%ld x %ld, blocks of %ld x %ld)\n",
+  say("      +%s+  (%ld x %ld, blocks of %ld x %ld)\n",
               std::string(static_cast<size_t>(c), '-').c_str(), static_cast<long>(n1),
               static_cast<long>(n2), static_cast<long>(br), static_cast<long>(bc));
 }
@@ -114,25 +134,25 @@ int run_reachable(const std::string& svg_target) {
   const std::vector<double> rhos = {0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5};
   const std::vector<std::pair<Eigen::Index, Eigen::Index>> sizes = {
       {6, 6}, {10, 10}, {16, 16}, {6, 16}};
-  std::printf(
+  say(
       "Reachable region of desired_writhe_matrix (density within 0.01 rad, centre within "
       "0.05 segments).\n");
-  std::printf(
+  say(
       "Targets: %d densities in (-pi/2, pi/2] x 8 centre directions c = rho (n_k - 1) "
       "dir_k, dir in {axes, diagonals}.\n\n",
       nd);
-  std::printf("| n1 x n2 |");
-  for (double rho : rhos) std::printf(" rho=%.2f |", rho);
-  std::printf("\n|---|");
-  for (size_t k = 0; k < rhos.size(); ++k) std::printf("---|");
-  std::printf("\n");
+  say("| n1 x n2 |");
+  for (double rho : rhos) say(" rho=%.2f |", rho);
+  say("\n|---|");
+  for (size_t k = 0; k < rhos.size(); ++k) say("---|");
+  say("\n");
   // For the figure: per size, per rho, per density: fraction of directions reached.
   std::vector<Eigen::MatrixXd> frac(
       sizes.size(), Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(rhos.size()), nd));
   std::vector<std::vector<std::string>> worst(sizes.size());
   for (size_t s = 0; s < sizes.size(); ++s) {
     const auto [n1, n2] = sizes[s];
-    std::printf("| %ld x %ld |", static_cast<long>(n1), static_cast<long>(n2));
+    say("| %ld x %ld |", static_cast<long>(n1), static_cast<long>(n2));
     for (size_t r = 0; r < rhos.size(); ++r) {
       int ok = 0, total = 0;
       for (int kd = 0; kd < nd; ++kd) {
@@ -148,11 +168,11 @@ int run_reachable(const std::string& svg_target) {
           }
         }
       }
-      std::printf(" %5.1f%% |", 100.0 * ok / total);
+      say(" %5.1f%% |", 100.0 * ok / total);
     }
-    std::printf("\n");
+    say("\n");
   }
-  std::printf(
+  say(
       "\nCell: share of the %d targets at that rho (all densities, all 8 directions) "
       "that reach both tolerances.\n",
       nd * static_cast<int>(dirs.size()));
@@ -164,15 +184,15 @@ int run_reachable(const std::string& svg_target) {
                                                              {"pi/2 (anti-diagonal)", kPi / 2}};
   const std::vector<std::pair<const char*, Eigen::Vector2d>> named_dirs = {
       {"c1 only", {1, 0}}, {"c2 only", {0, 1}}, {"(+,+)", {1, 1}}, {"(+,-)", {1, -1}}};
-  std::printf(
+  say(
       "\nLargest rho = |c_k| / (n_k - 1) reached from 0 up (step 0.025), by density and "
       "centre direction:\n\n");
-  std::printf("| n1 x n2 | density |");
-  for (const auto& nd_ : named_dirs) std::printf(" %s |", nd_.first);
-  std::printf("\n|---|---|---|---|---|---|\n");
+  say("| n1 x n2 | density |");
+  for (const auto& nd_ : named_dirs) say(" %s |", nd_.first);
+  say("\n|---|---|---|---|---|---|\n");
   for (const auto& sz : sizes) {
     for (const auto& nm : named) {
-      std::printf("| %ld x %ld | %s |", static_cast<long>(sz.first), static_cast<long>(sz.second),
+      say("| %ld x %ld | %s |", static_cast<long>(sz.first), static_cast<long>(sz.second),
                   nm.first);
       for (const auto& nd_ : named_dirs) {
         double reach = 0;
@@ -183,9 +203,9 @@ int run_reachable(const std::string& svg_target) {
           if (!try_target(sz.first, sz.second, nm.second, c).reached) break;
           reach = rho;
         }
-        std::printf(" %.3f |", reach);
+        say(" %.3f |", reach);
       }
-      std::printf("\n");
+      say("\n");
     }
   }
   if (!svg_target.empty()) {
@@ -233,7 +253,7 @@ int run_reachable(const std::string& svg_target) {
       std::fprintf(stderr, "cannot write %s\n", path.c_str());
       return 1;
     }
-    std::printf("wrote %s\n", path.c_str());
+    say("wrote %s\n", path.c_str());
   }
   return 0;
 }
@@ -241,16 +261,22 @@ int run_reachable(const std::string& svg_target) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string svg_target;
+  std::string svg_target, frames_path;
   bool reachable = false;
   for (int k = 1; k < argc; ++k) {
     if (std::strcmp(argv[k], "--svg") == 0 && k + 1 < argc) {
       svg_target = argv[++k];
+    } else if (std::strcmp(argv[k], "--frames") == 0 && k + 1 < argc) {
+      frames_path = argv[++k];
+    } else if (std::strcmp(argv[k], "--quiet") == 0) {
+      quiet_output = true;
     } else if (std::strcmp(argv[k], "--reachable") == 0) {
       reachable = true;
     } else {
-      std::fprintf(stderr, "usage: %s [--svg DIR/|PREFIX] [--reachable]\n", argv[0]);
-      return 2;
+      std::fprintf(stderr,
+                   "usage: %s [--svg DIR/|PREFIX] [--frames PATH] [--quiet] [--reachable]\n",
+                   argv[0]);
+      return std::strcmp(argv[k], "--help") == 0 ? 0 : 2;
     }
   }
   if (reachable) return run_reachable(svg_target);
@@ -268,40 +294,41 @@ int main(int argc, char** argv) {
     const char* what;
     Eigen::MatrixXd T;
     topocoords::TopologyCoordinates<double> tc;
+    Eigen::Matrix3Xd chain1, chain2;
   };
   std::vector<Twist> twists = {
-      {"helix", "helix (chain 1) around a line (chain 2)", topocoords::writhe_matrix(H, L), {}},
-      {"swapped", "line (chain 1) inside a helix (chain 2)", topocoords::writhe_matrix(L, H), {}},
-      {"strands", "two strands twisted around each other", topocoords::writhe_matrix(A, B), {}},
+      {"helix", "helix (chain 1) around a line (chain 2)", topocoords::writhe_matrix(H, L), {}, H, L},
+      {"swapped", "line (chain 1) inside a helix (chain 2)", topocoords::writhe_matrix(L, H), {}, L, H},
+      {"strands", "two strands twisted around each other", topocoords::writhe_matrix(A, B), {}, A, B},
   };
   for (Twist& t : twists) t.tc = topocoords::topology_coordinates(t.T);
 
-  std::printf(
+  say(
       "Topology coordinates (Ho & Komura 2009): writhe w (eq. 2), density d (section "
       "2.2; -pi/4 = chain 1\naround one place of chain 2, 0 = mutual twist, +pi/4 = "
       "chain 2 around chain 1), centre c\n(eq. 3, segments from the matrix centre).\n\n");
-  std::printf("%-42s %8s %9s %8s %8s %9s\n", "twist", "size", "writhe", "density", "d/(pi/4)",
+  say("%-42s %8s %9s %8s %8s %9s\n", "twist", "size", "writhe", "density", "d/(pi/4)",
               "centre");
   for (const Twist& t : twists) {
     char size[32];
     std::snprintf(size, sizeof size, "%ldx%ld", static_cast<long>(t.T.rows()),
                   static_cast<long>(t.T.cols()));
-    std::printf("%-42s %8s %+9.4f %+8.4f %+8.3f (%+.2f, %+.2f)\n", t.what, size, t.tc.writhe,
+    say("%-42s %8s %+9.4f %+8.4f %+8.3f (%+.2f, %+.2f)\n", t.what, size, t.tc.writhe,
                 t.tc.density, t.tc.density / (kPi / 4), t.tc.center(0), t.tc.center(1));
   }
   for (const Twist& t : twists) {
-    std::printf("\n  %s: |T| by blocks\n", t.what);
+    say("\n  %s: |T| by blocks\n", t.what);
     print_picture(t.T, 12, 24);
   }
 
   // The desired writhe matrix of each twist's (w, d), moved to the centre (1.5, -1), on a
   // 12 x 10 grid (eq. 4), and its coordinates measured back.
   const Eigen::Vector2d moved(1.5, -1.0);
-  std::printf(
+  say(
       "\nDesired writhe matrices T_d = S(Tr(R(I, d + pi/4), c), w) on a 12 x 10 grid, "
       "for each twist's (w, d) at c = (%+.1f, %+.1f):\n",
       moved(0), moved(1));
-  std::printf("%-10s %28s %28s %10s %10s\n", "twist", "target (w, d, c)", "T_d gives (w, d, c)",
+  say("%-10s %28s %28s %10s %10s\n", "twist", "target (w, d, c)", "T_d gives (w, d, c)",
               "|dd| rad", "|dc| seg");
   double worst_d = 0, worst_c = 0;
   std::vector<Eigen::MatrixXd> desired;
@@ -313,12 +340,12 @@ int main(int argc, char** argv) {
     const double ec = (g.center - G.center).cwiseAbs().maxCoeff();
     worst_d = std::max(worst_d, ed);
     worst_c = std::max(worst_c, ec);
-    std::printf("%-10s (%+.3f, %+.3f, %+.2f, %+.2f) (%+.3f, %+.3f, %+.2f, %+.2f) %10.2e %10.2e\n",
+    say("%-10s (%+.3f, %+.3f, %+.2f, %+.2f) (%+.3f, %+.3f, %+.2f, %+.2f) %10.2e %10.2e\n",
                 t.key, G.writhe, G.density, G.center(0), G.center(1), g.writhe, g.density,
                 g.center(0), g.center(1), ed, ec);
     desired.push_back(Td);
   }
-  std::printf("\n  T_d of the strands' coordinates: |T_d| by entries\n");
+  say("\n  T_d of the strands' coordinates: |T_d| by entries\n");
   print_picture(desired[2], 12, 24);
 
   if (!svg_target.empty()) {
@@ -336,7 +363,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "cannot write %s\n", path.c_str());
         return 1;
       }
-      std::printf("wrote %s\n", path.c_str());
+      say("wrote %s\n", path.c_str());
       const auto g = topocoords::topology_coordinates(desired[k]);
       std::snprintf(sub, sizeof sub, "T_d: w = %+.3f, d = %+.3f rad, c = (%+.2f, %+.2f)", g.writhe,
                     g.density, g.center(0), g.center(1));
@@ -348,12 +375,24 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "cannot write %s\n", dpath.c_str());
         return 1;
       }
-      std::printf("wrote %s\n", dpath.c_str());
+      say("wrote %s\n", dpath.c_str());
+    }
+  }
+  if (!frames_path.empty()) {
+    for (const Twist& t : twists) {
+      topocoords_examples::Motion m;
+      m.add_frame({t.chain1, t.chain2});
+      const std::string path =
+          topocoords_examples::frames_path_with_suffix(frames_path, std::string("_") + t.key);
+      if (!topocoords_examples::write_motion(
+              path, m, topocoords_examples::sidecar_for(m, t.what, {"chain 1", "chain 2"}, {{0, 1}})))
+        return 1;
+      say("wrote %s\n", path.c_str());
     }
   }
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-  std::printf("\n(%.1f ms)\n", ms);
+  say("\n(%.1f ms)\n", ms);
   std::printf(
       "RESULT coordinates helix_writhe=%.4f helix_density=%.4f swapped_writhe=%.4f "
       "swapped_density=%.4f strands_writhe=%.4f strands_density=%.4f "
