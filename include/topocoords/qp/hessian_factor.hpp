@@ -1,0 +1,201 @@
+// topocoords/qp/hessian_factor.hpp — H = F F', the factor of a QpProblem's Hessian that the
+// built-in solver (qp/dual_active_set.hpp) applies as F^-1 and F^-T.
+//   Dense            F = L, the Cholesky factor of H (of diag(d) + J'J formed by tiles when
+//                    3k > n); H with lambda_min(H) <= n eps max H_ii is refused.
+//   DiagonalPlusGram with 3k <= n: D = diag(d), K = J D^-1/2, K' = V S (V n x r orthonormal),
+//                    Ls Ls' = I + S S' (r x r):
+//                      F = D^1/2 ((I - VV') + V Ls V'),   F^-1 = (I + V (Ls^-1 - I) V') D^-1/2,
+//                    so F^-1 and F^-T cost O(nr) and the set-up O(nk^2); no n x n matrix.
+// docs/qp.md, "Factorisation" and "Structure used". Not part of the public API.
+#pragma once
+
+#include "topocoords/qp.hpp"
+#include "topocoords/qp/detail/gram_schmidt.hpp"
+#include "topocoords/qp/detail/dense_kernels.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace topocoords {
+namespace detail {
+
+template <class Scalar>
+class HessianFactor {
+ public:
+  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+  using Index = Eigen::Index;
+
+  /// Factorises the Hessian of `problem`, whose shapes and entries the caller has validated.
+  /// Returns Solved, or NumericalFailure when H is not numerically positive definite.
+  QpStatus factorize(const QpProblem<Scalar>& problem) {
+    const Index n = problem.g.size();
+    const Index k = problem.hessian_form == QpHessianForm::Dense ? 0 : problem.J.rows();
+    size_ = n;
+    low_rank_ = problem.hessian_form == QpHessianForm::DiagonalPlusGram && 3 * k <= n;
+    probe_.resize(n);
+    if (n == 0) return QpStatus::Solved;
+    return low_rank_ ? factorize_low_rank(problem) : factorize_dense(problem);
+  }
+
+  Index size() const noexcept { return size_; }
+  /// True for the DiagonalPlusGram form with 3k <= n (F^-1 applied in O(nr)).
+  bool is_low_rank() const noexcept { return low_rank_; }
+
+  /// v <- F^-1 v.
+  void apply_inverse(Eigen::Ref<Vector> v) {
+    if (!low_rank_) {
+      cholesky_.template triangularView<Eigen::Lower>().solveInPlace(v);
+      return;
+    }
+    v.array() *= inv_sqrt_diagonal_.array();
+    if (rank_ > 0) {
+      auto coords = coordinates_.head(rank_);
+      coords.noalias() = range_basis_.leftCols(rank_).transpose() * v;
+      correct_in_range(v, false);
+    }
+  }
+
+  /// v <- F^-T v.
+  void apply_inverse_transpose(Eigen::Ref<Vector> v) {
+    if (!low_rank_) {
+      cholesky_.template triangularView<Eigen::Lower>().adjoint().solveInPlace(v);
+      return;
+    }
+    if (rank_ > 0) {
+      auto coords = coordinates_.head(rank_);
+      coords.noalias() = range_basis_.leftCols(rank_).transpose() * v;
+      correct_in_range(v, true);
+    }
+    v.array() *= inv_sqrt_diagonal_.array();
+  }
+
+  /// w <- F^-1 (sign e_i): a solve on the trailing block (dense), or one product with V' row i
+  /// read directly (low rank).
+  void apply_inverse_to_unit(Index i, Scalar sign, Eigen::Ref<Vector> w) {
+    w.setZero();
+    if (!low_rank_) {
+      w(i) = sign;
+      const Index tail = size_ - i;
+      cholesky_.bottomRightCorner(tail, tail).template triangularView<Eigen::Lower>().solveInPlace(w.tail(tail));
+      return;
+    }
+    const Scalar scaled = sign * inv_sqrt_diagonal_(i);
+    w(i) = scaled;
+    if (rank_ > 0) {
+      coordinates_.head(rank_) = scaled * range_basis_.row(i).head(rank_).transpose();
+      correct_in_range(w, false);
+    }
+  }
+
+ private:
+  Index size_ = 0;
+  bool low_rank_ = false;
+  Matrix cholesky_;             // dense: the lower triangle holds L, H = L L'
+  Vector inv_sqrt_diagonal_;    // low rank: d^-1/2
+  Matrix range_basis_;          // low rank: V (n x k, first rank_ columns), K' = V S
+  Matrix range_coordinates_;    // low rank: S (k x k, first rank_ rows)
+  Matrix small_cholesky_;       // low rank: Ls (lower, rank_ x rank_), Ls Ls' = I + S S'
+  Index rank_ = 0;
+  Vector coordinates_, solved_coordinates_;  // rank-sized scratch of the applications
+  Vector probe_;                             // n: the lambda_min estimate, the basis rows
+
+  // v += V (Ls^-1 - I) t, or V (Ls^-T - I) t (transposed), with t = V'v in coordinates_.
+  void correct_in_range(Eigen::Ref<Vector> v, bool transposed) {
+    auto coords = coordinates_.head(rank_);
+    auto solved = solved_coordinates_.head(rank_);
+    solved = coords;
+    const auto Ls = small_cholesky_.topLeftCorner(rank_, rank_);
+    if (transposed) {
+      Ls.template triangularView<Eigen::Lower>().adjoint().solveInPlace(solved);
+    } else {
+      Ls.template triangularView<Eigen::Lower>().solveInPlace(solved);
+    }
+    solved -= coords;
+    v.noalias() += range_basis_.leftCols(rank_) * solved;
+  }
+
+  QpStatus factorize_dense(const QpProblem<Scalar>& p) {
+    const Index n = size_;
+    if (p.hessian_form == QpHessianForm::Dense) {
+      cholesky_ = p.H;
+    } else {
+      cholesky_.resize(n, n);
+      gram_lower<Scalar>(p.J, cholesky_);
+      cholesky_.diagonal() += p.d;
+    }
+    const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+    const Scalar max_diag = cholesky_.diagonal().maxCoeff();
+    {
+      Eigen::Ref<Matrix> ref(cholesky_);
+      Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(ref);
+      if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
+    }
+    const Scalar min_pivot = cholesky_.diagonal().minCoeff();
+    // Refuse H that is singular to working precision: lambda_min(H) <= n eps max_ii H_ii. The
+    // pivots bound lambda_min from above only loosely (min pivot^2 >= lambda_min), so two steps
+    // of inverse iteration v <- H^-1 v / |H^-1 v| (four triangular solves, O(n^2)) estimate it:
+    // 1 / |H^-1 v| >= lambda_min for unit v, so the test never refuses an H that passes it
+    // exactly, and it catches the near-singular H whose pivots look harmless (a fuzz finding).
+    const Scalar floor = Scalar(n) * eps * max_diag;
+    if (!(min_pivot * min_pivot > floor)) return QpStatus::NumericalFailure;
+    for (Index i = 0; i < n; ++i)
+      probe_(i) = (i % 2 == 0 ? Scalar(1) : Scalar(-1)) * (Scalar(1) + Scalar(i) / Scalar(n));
+    probe_ /= probe_.norm();
+    Scalar inverse_norm = 0;
+    for (int step = 0; step < 2; ++step) {
+      apply_inverse(probe_);
+      apply_inverse_transpose(probe_);
+      inverse_norm = probe_.norm();
+      if (!(inverse_norm < std::numeric_limits<Scalar>::infinity() && inverse_norm > 0))
+        return QpStatus::NumericalFailure;
+      probe_ /= inverse_norm;
+    }
+    if (!(Scalar(1) / inverse_norm > floor)) return QpStatus::NumericalFailure;
+    return QpStatus::Solved;
+  }
+
+  // H = D + J'J = D^1/2 (I + K'K) D^1/2 with K = J D^-1/2 and K' = V S (Gram–Schmidt on the
+  // rows of K; a row dependent on the previous ones adds no column to V).
+  QpStatus factorize_low_rank(const QpProblem<Scalar>& p) {
+    const Index n = size_, k = p.J.rows();
+    const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+    inv_sqrt_diagonal_ = p.d.cwiseSqrt().cwiseInverse();
+    range_basis_.resize(n, k);
+    range_coordinates_.resize(k, k);
+    range_coordinates_.setZero();
+    small_cholesky_.resize(k, k);
+    coordinates_.resize(k);
+    solved_coordinates_.resize(k);
+    rank_ = 0;
+    for (Index j = 0; j < k; ++j) {
+      probe_ = p.J.row(j).transpose().cwiseProduct(inv_sqrt_diagonal_);
+      const Scalar norm_before = probe_.norm();
+      if (norm_before == 0) continue;
+      bool in_span = false;
+      const Scalar norm_after =
+          project_out(range_basis_, rank_, probe_, range_coordinates_.col(j), coordinates_, in_span);
+      if (!in_span && norm_after > Scalar(16) * eps * norm_before) {
+        range_basis_.col(rank_) = probe_ / norm_after;
+        range_coordinates_(rank_, j) = norm_after;
+        ++rank_;
+      }
+    }
+    if (rank_ > 0) {
+      auto Ls = small_cholesky_.topLeftCorner(rank_, rank_);
+      Ls.noalias() = range_coordinates_.topRows(rank_) * range_coordinates_.topRows(rank_).transpose();
+      Ls.diagonal().array() += Scalar(1);
+      Eigen::Ref<Matrix> ref(Ls);
+      Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(ref);
+      if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
+    }
+    return QpStatus::Solved;
+  }
+};
+
+}  // namespace detail
+}  // namespace topocoords
