@@ -1,13 +1,15 @@
 // topocoords/qp/detail/gram_schmidt.hpp — v <- (I - Q Q') v for the first q columns of an
-// orthonormal Q, by classical Gram–Schmidt applied twice, and a third time when the second pass
-// still removed more than half (Daniel, Gragg, Kaufman & Stewart 1976); v lies in span(Q) to
-// working precision when the third removes more than half again. The coefficients Q'v (summed over the
+// orthonormal Q, by classical Gram–Schmidt, repeated only while a pass cancels much of v
+// (Daniel, Gragg, Kaufman & Stewart 1976): a second pass when the first left less than 1/sqrt(2)
+// of |v|, a third when the second removed more than half; v lies in span(Q) to working
+// precision when the third removes more than half again. The coefficients Q'v (summed over the
 // passes) are returned too: they are the new column of R in F^-1 N = Q R. Used by
 // qp/hessian_factor.hpp and qp/dual_active_set.hpp; docs/qp.md, "Factorisation". Not public.
 #pragma once
 
 #include <Eigen/Core>
 
+#include <cmath>
 
 namespace topocoords {
 namespace detail {
@@ -19,14 +21,18 @@ template <class Basis, class VectorType, class Coefficients, class Correction>
 typename VectorType::Scalar project_out(const Basis& Q, Eigen::Index q, VectorType& v, Coefficients&& coefficients,
                                         Correction&& correction, bool& in_span) {
   using Scalar = typename VectorType::Scalar;
+  using std::sqrt;
   in_span = false;
   if (q == 0) return v.norm();
   const auto basis = Q.leftCols(q);
   auto c = coefficients.head(q);
   auto dc = correction.head(q);
+  const Scalar before = v.norm();
   c.noalias() = basis.transpose() * v;
   v.noalias() -= basis * c;
   Scalar previous = v.norm();
+  // |v_perp| >= |v| / sqrt(2): orthogonal to working precision after one pass.
+  if (previous * previous * Scalar(2) >= before * before) return previous;
   for (int pass = 0; pass < 2; ++pass) {
     dc.noalias() = basis.transpose() * v;
     v.noalias() -= basis * dc;
