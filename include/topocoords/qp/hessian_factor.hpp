@@ -13,7 +13,6 @@
 #include "topocoords/qp/detail/gram_schmidt.hpp"
 #include "topocoords/qp/detail/dense_kernels.hpp"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include <algorithm>
@@ -130,11 +129,7 @@ class HessianFactor {
     }
     const Scalar eps = std::numeric_limits<Scalar>::epsilon();
     const Scalar max_diag = cholesky_.diagonal().maxCoeff();
-    {
-      Eigen::Ref<Matrix> ref(cholesky_);
-      Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(ref);
-      if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
-    }
+    if (!cholesky_in_place<Scalar>(cholesky_)) return QpStatus::NumericalFailure;
     const Scalar min_pivot = cholesky_.diagonal().minCoeff();
     // Refuse H that is singular to working precision: lambda_min(H) <= n eps max_ii H_ii. The
     // pivots bound lambda_min from above only loosely (min pivot^2 >= lambda_min), so two steps
@@ -189,9 +184,7 @@ class HessianFactor {
       auto Ls = small_cholesky_.topLeftCorner(rank_, rank_);
       Ls.noalias() = range_coordinates_.topRows(rank_) * range_coordinates_.topRows(rank_).transpose();
       Ls.diagonal().array() += Scalar(1);
-      Eigen::Ref<Matrix> ref(Ls);
-      Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(ref);
-      if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
+      if (!cholesky_in_place<Scalar>(Ls)) return QpStatus::NumericalFailure;
     }
     return QpStatus::Solved;
   }

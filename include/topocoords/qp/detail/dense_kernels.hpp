@@ -1,20 +1,30 @@
 // topocoords/qp/detail/dense_kernels.hpp — the dense kernels of the built-in QP solver, none of
-// which allocates (a plain Eigen product of these sizes would allocate its packing buffers):
-//   gram_lower:  lower triangle of M'M, on 64 x 64 tiles of the result, 128 deep
-//                (64 * 128 * sizeof(long double) = 128 KiB, Eigen's EIGEN_STACK_ALLOCATION_LIMIT,
-//                keeps the packing on the stack).
-// Not part of the public API.
+// which allocates (a plain Eigen product or triangular solve of these sizes would allocate its
+// packing buffers):
+//   gram_lower:            lower triangle of M'M
+//   cholesky_in_place:     A = L L' (lower triangle)
+// Level-3 products run on 64 x 64 tiles of the result, 128 deep (64 * 128 * sizeof(long double)
+// = 128 KiB, Eigen's EIGEN_STACK_ALLOCATION_LIMIT, keeps the packing on the stack); small
+// Gram matrices and Cholesky factors use column dot products and matrix-vector products,
+// which have less overhead at those sizes (docs/performance.md, QP). Not part of the public API.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace topocoords {
 namespace detail {
 
 inline constexpr Eigen::Index kProductTile = 64;
 inline constexpr Eigen::Index kProductDepth = 128;
+/// Up to this many columns a Gram matrix is formed by dot products, and up to this size a
+/// Cholesky factorisation is left-looking by matrix-vector products.
+inline constexpr Eigen::Index kSmallGramColumns = 32;
+inline constexpr Eigen::Index kSmallCholeskySize = 160;
 
 template <class Scalar>
 using DynamicMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
@@ -25,6 +35,11 @@ template <class Scalar>
 void gram_lower(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Eigen::Ref<DynamicMatrix<Scalar>> G) {
   using Index = Eigen::Index;
   const Index cols = M.cols(), depth = M.rows();
+  if (cols <= kSmallGramColumns) {
+    for (Index j = 0; j < cols; ++j)
+      for (Index i = j; i < cols; ++i) G(i, j) = M.col(i).dot(M.col(j));
+    return;
+  }
   for (Index j = 0; j < cols; j += kProductTile) {
     const Index bj = std::min(kProductTile, cols - j);
     for (Index i = j; i < cols; i += kProductTile) {
@@ -37,6 +52,27 @@ void gram_lower(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Eigen::Ref<Dyn
       }
     }
   }
+}
+
+/// A = L L' in place on the lower triangle of A (the strict upper triangle is not read).
+/// False when a pivot is not positive or not finite.
+template <class Scalar>
+bool cholesky_in_place(Eigen::Ref<DynamicMatrix<Scalar>> A) {
+  using Index = Eigen::Index;
+  using std::sqrt;
+  const Index n = A.rows();
+  if (n > kSmallCholeskySize) {
+    Eigen::LLT<Eigen::Ref<DynamicMatrix<Scalar>>, Eigen::Lower> llt(A);
+    if (llt.info() != Eigen::Success) return false;
+    return A.diagonal().allFinite();
+  }
+  for (Index j = 0; j < n; ++j) {
+    if (j > 0) A.col(j).tail(n - j).noalias() -= A.bottomLeftCorner(n - j, j) * A.row(j).head(j).transpose();
+    const Scalar pivot = A(j, j);
+    if (!(pivot > 0) || !(pivot <= std::numeric_limits<Scalar>::max())) return false;
+    A.col(j).tail(n - j) /= sqrt(pivot);
+  }
+  return true;
 }
 
 }  // namespace detail
