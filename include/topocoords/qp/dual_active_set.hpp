@@ -6,15 +6,16 @@
 // multiplier reaches zero first (partial step). With H = F F' (qp/hessian_factor.hpp) the
 // working set N is kept as F^-1 N = Q R (Q orthonormal, R upper triangular):
 //   w = F^-1 n+,  c = Q'w,  w_perp = w - Q c,  full step t = -(n+'x - beta) / |w_perp|^2.
-// Equality constraints are added first; a warm start factorises the previous working set and
-// takes x and u from R'R u = beta - N'x0, x = x0 + F^-T Q R u. Every Solved answer is checked
-// against the KKT conditions. docs/qp.md ("Algorithm", "Factorisation") has the details, the
-// statuses and the references.
+// The initial working set (equality rows, then a warm start's set) is factorised in one block,
+// W = F^-1 N and R'R = W'W, with x and u from R'R u = beta - N'x0, x = x0 + F^-T W u; Q is formed
+// only if the iteration has to move. Every Solved answer is checked against the KKT conditions.
+// docs/qp.md ("Algorithm", "Factorisation") has the details, the statuses and the references.
 #pragma once
 
 #include "topocoords/detail/numeric.hpp"
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/detail/gram_schmidt.hpp"
+#include "topocoords/qp/detail/dense_kernels.hpp"
 #include "topocoords/qp/hessian_factor.hpp"
 
 #include <Eigen/Jacobi>
@@ -84,6 +85,10 @@ class DualActiveSetSolver {
  private:
   enum ConstraintKind : unsigned char { kIgnored = 0, kInequality = 1, kEquality = 2 };
 
+  // How the working set's factor is held: Orthonormal, F^-1 N = Q R with Q in basis_; Gram,
+  // basis_ holds W = F^-1 N itself and R'R = W'W (the initial block, before any step).
+  enum class WorkingSetForm { Orthonormal, Gram };
+
   // ----- the problem of the current solve -----
   const Problem* problem_ = nullptr;
   // n variables; constraint ids [0, me) rows of A, [me, me + mi) live rows of C, then nb bounds.
@@ -94,7 +99,6 @@ class DualActiveSetSolver {
   // count never allocates.
   Index rows_of_c_ = 0;
   std::vector<Index> live_rows_, live_index_of_row_;
-  Vector live_row_multipliers_;
   Scalar feasibility_tolerance_ = 0, dependency_tolerance_ = 0;
   int max_iterations_ = 0;
   int iterations_ = 0;
@@ -108,8 +112,11 @@ class DualActiveSetSolver {
   std::vector<Index> active_ids_;
   Vector active_signs_, active_rhs_, multipliers_;  // n+'x >= rhs (== for equalities), GI's u
   Index active_count_ = 0;
-  Matrix basis_;     // Q (n x active_count_), F^-1 N = Q R
-  Matrix triangle_;  // R, upper triangular
+  WorkingSetForm form_ = WorkingSetForm::Orthonormal;
+  bool used_gram_form_ = false;
+  Matrix basis_;       // Q (Orthonormal form) or W = F^-1 N (Gram form), n x active_count_
+  Matrix triangle_;    // R, upper triangular: F^-1 N = Q R, R'R = N' H^-1 N
+  Matrix gram_;        // W'W of the initial block (lower triangle, then its Cholesky factor)
 
   detail::HessianFactor<Scalar> factor_;
 
@@ -120,6 +127,7 @@ class DualActiveSetSolver {
   Vector primal_direction_;     // z = F^-T w_perp; H x at the end
   Vector coefficients_, correction_;  // c = Q'w and the re-orthogonalisation's part of it
   Vector dual_direction_;       // r = R^-1 c
+  Vector live_row_multipliers_;
   Vector gram_factor_times_x_;  // J x (DiagonalPlusGram), for the objective and H x
 
   // Row screening: row_values_(i) = c_i'x at the moment the path length of x was
@@ -151,6 +159,8 @@ class DualActiveSetSolver {
     return m.size() != 0 && m.hasNaN();
   }
 
+  static std::size_t at(Index i) { return static_cast<std::size_t>(i); }
+
   // ----- result filling -----
   void size_result(Result& r) const {
     r.x.resize(n_);
@@ -164,26 +174,33 @@ class DualActiveSetSolver {
     r.iterations = iterations_;
     if (problem_ == nullptr) return;
     const Problem& p = *problem_;
+    const Scalar nan = detail::quiet_nan<Scalar>();
     r.x.resize(p.g.size());
-    r.x.setConstant(detail::quiet_nan<Scalar>());
+    r.x.setConstant(nan);
     r.y.resize(p.A.rows());
-    r.y.setConstant(detail::quiet_nan<Scalar>());
+    r.y.setConstant(nan);
     r.z.resize(p.C.rows());
-    r.z.setConstant(detail::quiet_nan<Scalar>());
+    r.z.setConstant(nan);
     r.z_bounds.resize(p.has_bounds() ? p.g.size() : 0);
-    r.z_bounds.setConstant(detail::quiet_nan<Scalar>());
+    r.z_bounds.setConstant(nan);
     r.active_set.clear();
-    r.objective = detail::quiet_nan<Scalar>();
+    r.objective = nan;
   }
 
+  // ----- constraint rows -----
+  bool is_bound(Index id) const { return id >= me_ + mi_; }
+
   // c_id' x for constraint id (the row itself, without the active sign)
-  Scalar row_value(Index id, const Vector& x) const {
+  template <class Derived>
+  Scalar row_value(Index id, const Eigen::MatrixBase<Derived>& x) const {
     if (id < me_) return problem_->A.row(id).dot(x);
     if (id < me_ + mi_) return row_normals_.col(id - me_).dot(x);
     return x(id - me_ - mi_);
   }
 
-  void load_normal(Index id, Scalar sign, Vector& v) const {
+  // v <- sign * row(id)
+  template <class Target>
+  void load_normal(Index id, Scalar sign, Target&& v) const {
     if (id < me_) {
       v = sign * problem_->A.row(id).transpose();
     } else if (id < me_ + mi_) {
@@ -196,12 +213,16 @@ class DualActiveSetSolver {
 
   // w <- F^-1 (sign * row(id))
   void transform_normal(Index id, Scalar sign, Vector& w) {
-    if (id >= me_ + mi_) {
+    if (is_bound(id)) {
       factor_.apply_inverse_to_unit(id - me_ - mi_, sign, w);
       return;
     }
     load_normal(id, sign, w);
     factor_.apply_inverse(w);
+  }
+
+  bool violation_exceeds(Scalar violation, Index id, Scalar bound) const {
+    return violation > feasibility_tolerance_ * std::max(normal_norm_(id), std::abs(bound));
   }
 
   // ----- set-up -----
@@ -331,6 +352,7 @@ class DualActiveSetSolver {
     const Index n = n_;
     basis_.resize(n, n);
     triangle_.resize(n, n);
+    gram_.resize(n, n);
     x_.resize(n);
     unconstrained_x_.resize(n);
     transformed_normal_.resize(n);
@@ -342,7 +364,7 @@ class DualActiveSetSolver {
     active_signs_.resize(n);
     active_rhs_.resize(n);
     multipliers_.resize(n);
-    active_ids_.resize(static_cast<std::size_t>(n));
+    active_ids_.resize(at(n));
     row_values_.resize(rows_of_c_);
     row_value_path_length_.resize(rows_of_c_);
     live_row_multipliers_.resize(rows_of_c_);
@@ -350,42 +372,54 @@ class DualActiveSetSolver {
     path_length_ = 0;
     row_values_stale_ = true;
     active_count_ = 0;
+    form_ = WorkingSetForm::Orthonormal;
   }
 
-  // ----- active-set updates -----
+  // ----- the working set -----
+  bool is_inequality(Index k) const { return kind_[at(active_ids_[at(k)])] == kInequality; }
+
+  void record_active(Index k, Index id, Scalar sign, Scalar rhs, Scalar multiplier) {
+    active_ids_[at(k)] = id;
+    active_signs_(k) = sign;
+    active_rhs_(k) = rhs;
+    multipliers_(k) = multiplier;
+    active_side_[at(id)] = static_cast<signed char>(sign > 0 ? 1 : -1);
+  }
+
+  // Appends a constraint whose w_perp (normal_residual_, norm rho) and c = Q'w (coefficients_)
+  // are computed (Orthonormal form).
   void push_active(Index id, Scalar sign, Scalar rhs, Scalar multiplier, Scalar rho) {
-    basis_.col(active_count_) = normal_residual_ / rho;
-    triangle_.col(active_count_).head(active_count_) = coefficients_.head(active_count_);
-    triangle_(active_count_, active_count_) = rho;
-    active_ids_[static_cast<std::size_t>(active_count_)] = id;
-    active_signs_(active_count_) = sign;
-    active_rhs_(active_count_) = rhs;
-    multipliers_(active_count_) = multiplier;
-    active_side_[static_cast<std::size_t>(id)] = static_cast<signed char>(sign > 0 ? 1 : -1);
+    const Index q = active_count_;
+    basis_.col(q) = normal_residual_ / rho;
+    triangle_.col(q).head(q) = coefficients_.head(q);
+    triangle_(q, q) = rho;
+    record_active(q, id, sign, rhs, multiplier);
     ++active_count_;
   }
 
+  // Removes working-set entry k: R re-triangularised by Givens rotations, applied to the
+  // columns of Q as well (Orthonormal form); in the Gram form W loses its column k, and R'R =
+  // W'W still holds.
   void drop_active(Index k) {
-    active_side_[static_cast<std::size_t>(active_ids_[static_cast<std::size_t>(k)])] = 0;
-    for (Index j = k; j + 1 < active_count_; ++j) {
+    const Index q = active_count_;
+    active_side_[at(active_ids_[at(k)])] = 0;
+    for (Index j = k; j + 1 < q; ++j) {
       triangle_.col(j).head(j + 2) = triangle_.col(j + 1).head(j + 2);
-      active_ids_[static_cast<std::size_t>(j)] = active_ids_[static_cast<std::size_t>(j + 1)];
+      active_ids_[at(j)] = active_ids_[at(j + 1)];
       active_signs_(j) = active_signs_(j + 1);
       active_rhs_(j) = active_rhs_(j + 1);
       multipliers_(j) = multipliers_(j + 1);
+      if (form_ == WorkingSetForm::Gram) basis_.col(j) = basis_.col(j + 1);
     }
-    for (Index j = k; j + 1 < active_count_; ++j) {
+    for (Index j = k; j + 1 < q; ++j) {
       Eigen::JacobiRotation<Scalar> G;
       G.makeGivens(triangle_(j, j), triangle_(j + 1, j));
-      triangle_.middleCols(j, active_count_ - 1 - j).applyOnTheLeft(j, j + 1, G.adjoint());
+      triangle_.middleCols(j, q - 1 - j).applyOnTheLeft(j, j + 1, G.adjoint());
       triangle_(j + 1, j) = 0;
-      basis_.leftCols(active_count_).applyOnTheRight(j, j + 1, G);
+      if (form_ == WorkingSetForm::Orthonormal) basis_.leftCols(q).applyOnTheRight(j, j + 1, G);
     }
     --active_count_;
-  }
-
-  bool is_inequality(Index k) const {
-    return kind_[static_cast<std::size_t>(active_ids_[static_cast<std::size_t>(k)])] == kInequality;
+    if (active_count_ == 0) form_ = WorkingSetForm::Orthonormal;
   }
 
   void clamp_multipliers() {
@@ -394,98 +428,181 @@ class DualActiveSetSolver {
   }
 
   // r = R^-1 c
-  void dual_direction() {
-    if (active_count_ == 0) return;
-    dual_direction_.head(active_count_) = coefficients_.head(active_count_);
-    triangle_.topLeftCorner(active_count_, active_count_).template triangularView<Eigen::Upper>().solveInPlace(dual_direction_.head(active_count_));
+  void compute_dual_direction() {
+    const Index q = active_count_;
+    if (q == 0) return;
+    dual_direction_.head(q) = coefficients_.head(q);
+    triangle_.topLeftCorner(q, q).template triangularView<Eigen::Upper>().solveInPlace(dual_direction_.head(q));
   }
 
-  // x and multipliers of the minimiser on the current active set (warm start):
-  // R'R u = rhs - N'x0,  x = x0 + F^-T Q R u.
-  void recompute_on_active_set() {
-    if (active_count_ == 0) {
+  // x and the multipliers u of the minimiser on the working set:
+  //   R'R u = rhs - N'x0,  x = x0 + F^-T Q R u  (Orthonormal form: Q R u = Q R^-T (rhs - N'x0)),
+  //                        x = x0 + F^-T W u    (Gram form), then one step of refinement on the
+  //                        residual rhs - N'x (the corrected semi-normal equations).
+  void solve_on_working_set() {
+    const Index q = active_count_;
+    row_values_stale_ = true;
+    if (q == 0) {
       x_ = unconstrained_x_;
       return;
     }
-    for (Index k = 0; k < active_count_; ++k)
-      coefficients_(k) = active_rhs_(k) - active_signs_(k) * row_value(active_ids_[static_cast<std::size_t>(k)], unconstrained_x_);
-    triangle_.topLeftCorner(active_count_, active_count_).template triangularView<Eigen::Upper>().adjoint().solveInPlace(coefficients_.head(active_count_));
-    multipliers_.head(active_count_) = coefficients_.head(active_count_);
-    triangle_.topLeftCorner(active_count_, active_count_).template triangularView<Eigen::Upper>().solveInPlace(multipliers_.head(active_count_));
-    normal_residual_.noalias() = basis_.leftCols(active_count_) * coefficients_.head(active_count_);
+    const auto R = triangle_.topLeftCorner(q, q);
+    auto rhs = coefficients_.head(q);
+    for (Index k = 0; k < q; ++k)
+      rhs(k) = active_rhs_(k) - active_signs_(k) * row_value(active_ids_[at(k)], unconstrained_x_);
+    R.template triangularView<Eigen::Upper>().adjoint().solveInPlace(rhs);
+    multipliers_.head(q) = rhs;
+    R.template triangularView<Eigen::Upper>().solveInPlace(multipliers_.head(q));
+    if (form_ == WorkingSetForm::Orthonormal) {
+      normal_residual_.noalias() = basis_.leftCols(q) * rhs;
+      factor_.apply_inverse_transpose(normal_residual_);
+      x_ = unconstrained_x_ + normal_residual_;
+      return;
+    }
+    normal_residual_.noalias() = basis_.leftCols(q) * multipliers_.head(q);
     factor_.apply_inverse_transpose(normal_residual_);
     x_ = unconstrained_x_ + normal_residual_;
-    row_values_stale_ = true;
+    auto residual = coefficients_.head(q);
+    for (Index k = 0; k < q; ++k)
+      residual(k) = active_rhs_(k) - active_signs_(k) * row_value(active_ids_[at(k)], x_);
+    R.template triangularView<Eigen::Upper>().adjoint().solveInPlace(residual);
+    R.template triangularView<Eigen::Upper>().solveInPlace(residual);
+    multipliers_.head(q) += residual;
+    normal_residual_.noalias() = basis_.leftCols(q) * residual;
+    factor_.apply_inverse_transpose(normal_residual_);
+    x_ += normal_residual_;
   }
 
-  bool violation_exceeds(Scalar violation, Index id, Scalar bound) const {
-    return violation > feasibility_tolerance_ * std::max(normal_norm_(id), std::abs(bound));
-  }
-
-  // ----- phases -----
-  QpStatus add_equalities() {
-    for (Index id = 0; id < num_constraints_; ++id) {
-      if (kind_[static_cast<std::size_t>(id)] != kEquality) continue;
-      const Scalar beta = lower_(id);
-      const Scalar residual = row_value(id, x_) - beta;
-      const Scalar sign = residual > 0 ? Scalar(-1) : Scalar(1);
-      transform_normal(id, sign, transformed_normal_);
-      const Scalar wnorm = transformed_normal_.norm();
-      normal_residual_ = transformed_normal_;
-      bool in_span = false;
-      const Scalar rho = detail::project_out(basis_, active_count_, normal_residual_, coefficients_, correction_, in_span);
-      if (!detail::is_finite(rho)) return QpStatus::NumericalFailure;
-      if (in_span || !(rho > dependency_tolerance_ * wnorm)) {
-        if (violation_exceeds(std::abs(residual), id, beta)) return QpStatus::Infeasible;
-        continue;  // dependent and consistent: redundant, multiplier 0
-      }
-      dual_direction();
-      const Scalar t = std::abs(residual) / (rho * rho);
-      primal_direction_ = normal_residual_;
-      factor_.apply_inverse_transpose(primal_direction_);
-      x_.noalias() += t * primal_direction_;
-      if (active_count_ > 0) multipliers_.head(active_count_).noalias() -= t * dual_direction_.head(active_count_);
-      push_active(id, sign, sign * beta, t, rho);
+  // A warm-start entry as (id, sign, rhs), or false when it does not fit the problem (index out
+  // of range, a free row, a side whose bound is infinite, a constraint that is now an equality).
+  bool warm_entry(const QpActiveConstraint& a, Index& id, Scalar& sign, Scalar& rhs) const {
+    id = -1;
+    if (a.kind == QpConstraintKind::Inequality && a.index >= 0 && a.index < rows_of_c_ &&
+        live_index_of_row_[at(a.index)] >= 0)
+      id = me_ + live_index_of_row_[at(a.index)];
+    if (a.kind == QpConstraintKind::Bound && a.index >= 0 && a.index < nb_) id = me_ + mi_ + a.index;
+    if (id < 0 || kind_[at(id)] != kInequality) return false;
+    if (a.side == QpSide::Lower && lower_(id) > -inf()) {
+      sign = 1;
+      rhs = lower_(id);
+      return true;
     }
-    return QpStatus::Solved;
+    if (a.side == QpSide::Upper && upper_(id) < inf()) {
+      sign = -1;
+      rhs = -upper_(id);
+      return true;
+    }
+    return false;
   }
 
-  void add_warm_start() {
-    Index added = 0;
+  // The candidates of the initial working set, in order: every equality constraint (rows of A,
+  // rows and bounds with l = u), then the warm start's entries that fit, at most n in all;
+  // written to active_ids_ / active_signs_ / active_rhs_. False when there are more than n
+  // equality constraints (then they cannot all be independent).
+  bool collect_initial_candidates(Index& count) {
+    count = 0;
+    for (Index id = 0; id < num_constraints_; ++id) {
+      if (kind_[at(id)] != kEquality) continue;
+      if (count >= n_) return false;
+      record_active(count++, id, Scalar(1), lower_(id), Scalar(0));
+    }
+    if (warm_set_ == nullptr) return true;
+    for (const QpActiveConstraint& a : *warm_set_) {
+      if (count >= n_) break;
+      Index id = -1;
+      Scalar sign = 1, rhs = 0;
+      if (!warm_entry(a, id, sign, rhs) || active_side_[at(id)] != 0) continue;
+      record_active(count++, id, sign, rhs, Scalar(0));
+    }
+    return true;
+  }
+
+  // The Gram form of the candidates: W = F^-1 N by one block solve, R'R = W'W by one Cholesky
+  // factorisation. Accepted only when every column keeps at least eps^(1/4) of its norm outside
+  // the span of the previous ones (far from the dependency tolerance); otherwise false, and the
+  // candidates are factorised one by one.
+  bool factorize_in_gram_form(Index count) {
+    using std::sqrt;
+    auto W = basis_.leftCols(count);
+    for (Index k = 0; k < count; ++k) load_normal(active_ids_[at(k)], active_signs_(k), W.col(k));
+    factor_.apply_inverse_to_columns(W);
+    auto G = gram_.topLeftCorner(count, count);
+    detail::gram_lower<Scalar>(W, G);
+    if (!detail::cholesky_in_place<Scalar>(G)) return false;
+    const Scalar accept = sqrt(sqrt(std::numeric_limits<Scalar>::epsilon()));
+    for (Index k = 0; k < count; ++k) {
+      const Scalar column_norm = sqrt(G.row(k).head(k + 1).squaredNorm());  // = |w_k|
+      if (!(G(k, k) >= accept * column_norm) || !detail::is_finite(column_norm)) return false;
+      triangle_.col(k).head(k + 1) = G.row(k).head(k + 1).transpose();
+    }
+    return true;
+  }
+
+  // Appends constraint id unless its normal depends on the working set's (Orthonormal form).
+  bool add_if_independent(Index id, Scalar sign, Scalar rhs) {
+    transform_normal(id, sign, transformed_normal_);
+    const Scalar norm = transformed_normal_.norm();
+    normal_residual_ = transformed_normal_;
+    bool in_span = false;
+    const Scalar rho =
+        detail::project_out(basis_, active_count_, normal_residual_, coefficients_, correction_, in_span);
+    if (!detail::is_finite(rho) || in_span || !(rho > dependency_tolerance_ * norm)) return false;
+    push_active(id, sign, rhs, Scalar(0), rho);
+    return true;
+  }
+
+  // The initial working set one constraint at a time (Orthonormal form): every equality
+  // constraint, then the warm start's entries; one whose normal depends on those before it is
+  // left out (an equality then has to hold at the end, see dependent_equalities_hold).
+  void factorize_one_by_one() {
+    active_count_ = 0;
+    form_ = WorkingSetForm::Orthonormal;
+    std::fill(active_side_.begin(), active_side_.end(), static_cast<signed char>(0));
+    for (Index id = 0; id < num_constraints_; ++id) {
+      if (kind_[at(id)] != kEquality || active_count_ >= n_) continue;
+      add_if_independent(id, Scalar(1), lower_(id));
+    }
+    if (warm_set_ == nullptr) return;
     for (const QpActiveConstraint& a : *warm_set_) {
       if (active_count_ >= n_) break;
       Index id = -1;
-      if (a.kind == QpConstraintKind::Inequality && a.index >= 0 && a.index < rows_of_c_ &&
-          live_index_of_row_[static_cast<std::size_t>(a.index)] >= 0)
-        id = me_ + live_index_of_row_[static_cast<std::size_t>(a.index)];
-      if (a.kind == QpConstraintKind::Bound && a.index >= 0 && a.index < nb_) id = me_ + mi_ + a.index;
-      if (id < 0 || kind_[static_cast<std::size_t>(id)] != kInequality ||
-          active_side_[static_cast<std::size_t>(id)] != 0)
-        continue;
-      Scalar sign = 0, rhs = 0;
-      if (a.side == QpSide::Lower && lower_(id) > -inf()) {
-        sign = 1;
-        rhs = lower_(id);
-      } else if (a.side == QpSide::Upper && upper_(id) < inf()) {
-        sign = -1;
-        rhs = -upper_(id);
-      } else {
-        continue;
-      }
-      transform_normal(id, sign, transformed_normal_);
-      const Scalar wnorm = transformed_normal_.norm();
-      normal_residual_ = transformed_normal_;
-      bool in_span = false;
-      const Scalar rho = detail::project_out(basis_, active_count_, normal_residual_, coefficients_, correction_, in_span);
-      if (!detail::is_finite(rho) || in_span || !(rho > dependency_tolerance_ * wnorm)) continue;
-      push_active(id, sign, rhs, 0, rho);
-      ++added;
+      Scalar sign = 1, rhs = 0;
+      if (!warm_entry(a, id, sign, rhs) || active_side_[at(id)] != 0) continue;
+      add_if_independent(id, sign, rhs);
     }
-    if (added == 0) return;
-    recompute_on_active_set();
   }
 
-  // Removes warm-start inequalities with negative multipliers, most negative first.
+  // Gram form -> Orthonormal form: Q from W column by column (Gram–Schmidt, in place). False
+  // when a column turns out dependent after all.
+  bool orthonormalize_working_set() {
+    const Index q = active_count_;
+    for (Index k = 0; k < q; ++k) {
+      normal_residual_ = basis_.col(k);
+      const Scalar norm = normal_residual_.norm();
+      bool in_span = false;
+      const Scalar rho = detail::project_out(basis_, k, normal_residual_, coefficients_, correction_, in_span);
+      if (!detail::is_finite(rho) || in_span || !(rho > dependency_tolerance_ * norm)) return false;
+      basis_.col(k) = normal_residual_ / rho;
+      triangle_.col(k).head(k) = coefficients_.head(k);
+      triangle_(k, k) = rho;
+    }
+    form_ = WorkingSetForm::Orthonormal;
+    return true;
+  }
+
+  // Equality rows left out as dependent must hold at x (they do everywhere on the affine set of
+  // the rows they depend on); else the equality rows contradict each other.
+  bool dependent_equalities_hold() const {
+    for (Index id = 0; id < num_constraints_; ++id) {
+      if (kind_[at(id)] != kEquality || active_side_[at(id)] != 0) continue;
+      const Scalar residual = row_value(id, x_) - lower_(id);
+      if (violation_exceeds(std::abs(residual), id, lower_(id))) return false;
+    }
+    return true;
+  }
+
+  // Removes working-set inequalities with negative multipliers, most negative first (a warm
+  // start's set need not be dual feasible for the new problem).
   QpStatus restore_dual_feasibility() {
     for (;;) {
       Index worst = -1;
@@ -499,7 +616,7 @@ class DualActiveSetSolver {
       if (iterations_ >= max_iterations_) return QpStatus::MaxIterations;
       drop_active(worst);
       ++iterations_;
-      recompute_on_active_set();
+      solve_on_working_set();
     }
   }
 
@@ -510,15 +627,16 @@ class DualActiveSetSolver {
         Index candidates = 0;
         for (Index i = 0; i < mi_; ++i) {
           const Index id = me_ + i;
-          if (kind_[static_cast<std::size_t>(id)] != kInequality || active_side_[static_cast<std::size_t>(id)] != 0) continue;
+          if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) continue;
           const Scalar radius = normal_norm_(id) * (path_length_ - row_value_path_length_(i));
           if (row_values_(i) - radius < lower_(id) || row_values_(i) + radius > upper_(id)) ++candidates;
         }
-        if (4 * candidates > mi_) row_values_stale_ = true;  // a product is cheaper than many row dots
-        else {
+        if (4 * candidates > mi_) {
+          row_values_stale_ = true;  // a product is cheaper than many row dots
+        } else {
           for (Index i = 0; i < mi_; ++i) {
             const Index id = me_ + i;
-            if (kind_[static_cast<std::size_t>(id)] != kInequality || active_side_[static_cast<std::size_t>(id)] != 0) continue;
+            if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) continue;
             const Scalar radius = normal_norm_(id) * (path_length_ - row_value_path_length_(i));
             if (row_values_(i) - radius < lower_(id) || row_values_(i) + radius > upper_(id)) {
               row_values_(i) = row_normals_.col(i).dot(x_);
@@ -536,7 +654,7 @@ class DualActiveSetSolver {
     Scalar best = 0;
     id_out = -1;
     auto consider = [&](Index id, Scalar value) {
-      if (kind_[static_cast<std::size_t>(id)] != kInequality || active_side_[static_cast<std::size_t>(id)] != 0) return;
+      if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) return;
       const Scalar below = lower_(id) - value;
       const Scalar above = value - upper_(id);
       if (below > 0 && violation_exceeds(below, id, lower_(id))) {
@@ -564,24 +682,25 @@ class DualActiveSetSolver {
     for (;;) {
       Index p = -1;
       Scalar sign = 1;
-      if (!x_.allFinite()) return QpStatus::NumericalFailure;
+      if (!detail::all_finite(x_)) return QpStatus::NumericalFailure;
       if (!pick_violated(p, sign)) return QpStatus::Solved;
       if (iterations_ >= max_iterations_) return QpStatus::MaxIterations;
       const Scalar rhs = sign > 0 ? lower_(p) : -upper_(p);
       transform_normal(p, sign, transformed_normal_);
-      const Scalar wnorm = transformed_normal_.norm();
-      Scalar up = 0;  // multiplier of p, grown along the steps
+      const Scalar norm = transformed_normal_.norm();
+      Scalar multiplier = 0;  // of p, grown along the steps
       for (;;) {
+        const Index q = active_count_;
         normal_residual_ = transformed_normal_;
         bool in_span = false;
-        const Scalar rho = detail::project_out(basis_, active_count_, normal_residual_, coefficients_, correction_, in_span);
+        const Scalar rho = detail::project_out(basis_, q, normal_residual_, coefficients_, correction_, in_span);
         if (!detail::is_finite(rho)) return QpStatus::NumericalFailure;
-        const bool dependent = in_span || !(rho > dependency_tolerance_ * wnorm);
-        dual_direction();
+        const bool dependent = in_span || !(rho > dependency_tolerance_ * norm);
+        compute_dual_direction();
         // partial step: the active inequality whose multiplier reaches zero first
         Index drop = -1;
         Scalar t1 = inf();
-        for (Index k = 0; k < active_count_; ++k) {
+        for (Index k = 0; k < q; ++k) {
           if (!is_inequality(k) || !(dual_direction_(k) > 0)) continue;
           const Scalar ratio = multipliers_(k) / dual_direction_(k);
           if (ratio < t1) {
@@ -591,8 +710,8 @@ class DualActiveSetSolver {
         }
         if (dependent) {
           if (drop < 0) return QpStatus::Infeasible;
-          multipliers_.head(active_count_).noalias() -= t1 * dual_direction_.head(active_count_);
-          up += t1;
+          multipliers_.head(q).noalias() -= t1 * dual_direction_.head(q);
+          multiplier += t1;
           multipliers_(drop) = 0;
           clamp_multipliers();
           drop_active(drop);
@@ -607,13 +726,14 @@ class DualActiveSetSolver {
         factor_.apply_inverse_transpose(primal_direction_);
         const Scalar t = std::min(t1, t2);
         x_.noalias() += t * primal_direction_;
-        path_length_ += t * primal_direction_.norm() * (Scalar(1) + Scalar(8) * std::numeric_limits<Scalar>::epsilon());  // rounding margin
-        if (active_count_ > 0) multipliers_.head(active_count_).noalias() -= t * dual_direction_.head(active_count_);
-        up += t;
+        const Scalar eps = std::numeric_limits<Scalar>::epsilon();
+        path_length_ += t * primal_direction_.norm() * (Scalar(1) + Scalar(8) * eps);  // rounding margin
+        if (q > 0) multipliers_.head(q).noalias() -= t * dual_direction_.head(q);
+        multiplier += t;
         ++iterations_;
         if (t2 <= t1) {
           clamp_multipliers();
-          push_active(p, sign, rhs, up, rho);
+          push_active(p, sign, rhs, multiplier, rho);
           break;
         }
         multipliers_(drop) = 0;
@@ -622,6 +742,54 @@ class DualActiveSetSolver {
         if (iterations_ >= max_iterations_) return QpStatus::MaxIterations;
       }
     }
+  }
+
+  // The initial working set and the dual iteration from it. allow_gram: try the Gram form
+  // first. Returns the status; `retry` is set when a Gram-form path met a dependency that the
+  // one-by-one factorisation must handle.
+  QpStatus iterate(bool allow_gram, bool& retry) {
+    retry = false;
+    iterations_ = 0;
+    active_count_ = 0;
+    form_ = WorkingSetForm::Orthonormal;
+    used_gram_form_ = false;
+    path_length_ = 0;
+    row_values_stale_ = true;
+    std::fill(active_side_.begin(), active_side_.end(), static_cast<signed char>(0));
+    if (n_ == 0) {
+      x_ = unconstrained_x_;
+      return dual_iteration();
+    }
+    Index count = 0;
+    const bool complete = collect_initial_candidates(count);
+    if (allow_gram && complete && count > 0 && factorize_in_gram_form(count)) {
+      active_count_ = count;
+      form_ = WorkingSetForm::Gram;
+      used_gram_form_ = true;
+    } else {
+      factorize_one_by_one();
+    }
+    solve_on_working_set();
+    if (!dependent_equalities_hold()) return QpStatus::Infeasible;
+    QpStatus status = restore_dual_feasibility();
+    if (status != QpStatus::Solved) return status;
+    if (form_ == WorkingSetForm::Gram) {
+      Index p = -1;
+      Scalar sign = 1;
+      if (!detail::all_finite(x_)) {
+        retry = true;
+        return QpStatus::NumericalFailure;
+      }
+      if (!pick_violated(p, sign)) return QpStatus::Solved;
+      if (!orthonormalize_working_set()) {
+        retry = true;
+        return QpStatus::NumericalFailure;
+      }
+      solve_on_working_set();
+      status = restore_dual_feasibility();
+      if (status != QpStatus::Solved) return status;
+    }
+    return dual_iteration();
   }
 
   // Scalar objective 1/2 x'Hx + g'x, with H x left in primal_direction_.
@@ -648,21 +816,21 @@ class DualActiveSetSolver {
     r.z.setZero();
     r.z_bounds.setZero();
     r.active_set.clear();
-    if (r.active_set.capacity() < static_cast<std::size_t>(n_)) r.active_set.reserve(static_cast<std::size_t>(n_));
+    if (r.active_set.capacity() < at(n_)) r.active_set.reserve(at(n_));
     for (Index k = 0; k < active_count_; ++k) {
-      const Index id = active_ids_[static_cast<std::size_t>(k)];
+      const Index id = active_ids_[at(k)];
       const Scalar value = -active_signs_(k) * multipliers_(k);  // H x + g + A'y + C'z + z_bounds = 0
       QpActiveConstraint a;
-      a.side = kind_[static_cast<std::size_t>(id)] == kEquality ? QpSide::Equal
-               : active_signs_(k) > 0                                  ? QpSide::Lower
-                                                                   : QpSide::Upper;
+      a.side = kind_[at(id)] == kEquality ? QpSide::Equal
+               : active_signs_(k) > 0     ? QpSide::Lower
+                                          : QpSide::Upper;
       if (id < me_) {
         a.kind = QpConstraintKind::Equality;
         a.index = id;
         r.y(id) = value;
       } else if (id < me_ + mi_) {
         a.kind = QpConstraintKind::Inequality;
-        a.index = live_rows_[static_cast<std::size_t>(id - me_)];
+        a.index = live_rows_[at(id - me_)];
         r.z(a.index) = value;
       } else {
         a.kind = QpConstraintKind::Bound;
@@ -685,7 +853,7 @@ class DualActiveSetSolver {
       normal_residual_ += transformed_normal_;
     }
     if (mi_ > 0) {
-      for (Index k = 0; k < mi_; ++k) live_row_multipliers_(k) = r.z(live_rows_[static_cast<std::size_t>(k)]);
+      for (Index k = 0; k < mi_; ++k) live_row_multipliers_(k) = r.z(live_rows_[at(k)]);
       transformed_normal_.noalias() = row_normals_.leftCols(mi_) * live_row_multipliers_.head(mi_);
       scale = std::max(scale, transformed_normal_.template lpNorm<Eigen::Infinity>());
       normal_residual_ += transformed_normal_;
@@ -697,7 +865,7 @@ class DualActiveSetSolver {
     if (!(normal_residual_.template lpNorm<Eigen::Infinity>() <= s.verification_tolerance * scale)) return false;
     const Scalar xnorm = x_.template lpNorm<Eigen::Infinity>();
     for (Index k = 0; k < active_count_; ++k) {
-      const Index id = active_ids_[static_cast<std::size_t>(k)];
+      const Index id = active_ids_[at(k)];
       const Scalar value = active_signs_(k) * row_value(id, x_);
       const Scalar slack = std::abs(value - active_rhs_(k));
       if (!(slack <= s.verification_tolerance * std::max(normal_norm_(id) * std::max(Scalar(1), xnorm), std::abs(active_rhs_(k)))))
@@ -711,12 +879,19 @@ class DualActiveSetSolver {
     return true;
   }
 
+  // x0 = -H^-1 g = -F^-T F^-1 g
+  void compute_unconstrained_minimiser() {
+    unconstrained_x_ = -problem_->g;
+    factor_.apply_inverse(unconstrained_x_);
+    factor_.apply_inverse_transpose(unconstrained_x_);
+  }
+
   QpStatus run(const Problem& problem, const Settings& settings, Result& result, QpStart start) {
     problem_ = &problem;
     iterations_ = 0;
     active_count_ = 0;
     // read in place: `result` is written only at the end
-    warm_set_ = start == QpStart::Warm ? &result.active_set : nullptr;
+    warm_set_ = start == QpStart::Warm && !result.active_set.empty() ? &result.active_set : nullptr;
     QpStatus status = validate(settings);
     if (status != QpStatus::Solved) {
       fail(result, status);
@@ -731,46 +906,44 @@ class DualActiveSetSolver {
     }
     allocate_work();
     status = classify();
-    if (status == QpStatus::Solved) status = factor_.factorize(problem);
-    if (status == QpStatus::NumericalFailure) {
-      fail(result, status);
-      return status;
-    }
     if (status == QpStatus::Infeasible) {
-      // no iterate: x is the unconstrained minimiser when H factorised, else NaN
+      // no iterate: x is the unconstrained minimiser when H factorises, else NaN
       x_.setConstant(detail::quiet_nan<Scalar>());
       if (factor_.factorize(problem) == QpStatus::Solved && n_ > 0) {
-        unconstrained_x_ = -problem.g;
-        factor_.apply_inverse(unconstrained_x_);
-        factor_.apply_inverse_transpose(unconstrained_x_);
+        compute_unconstrained_minimiser();
         x_ = unconstrained_x_;
       }
       write_result(result, status);
       return status;
     }
-    if (n_ > 0) {
-      unconstrained_x_ = -problem.g;
-      factor_.apply_inverse(unconstrained_x_);
-      factor_.apply_inverse_transpose(unconstrained_x_);
+    status = factor_.factorize(problem);
+    if (status == QpStatus::NumericalFailure) {
+      fail(result, status);
+      return status;
     }
-    x_ = unconstrained_x_;
-    status = add_equalities();
-    if (status == QpStatus::Solved && warm_set_ != nullptr && !warm_set_->empty()) {
-      add_warm_start();
-      status = restore_dual_feasibility();
+    if (n_ > 0) compute_unconstrained_minimiser();
+    bool retry = false;
+    status = iterate(true, retry);
+    bool gram_answer = used_gram_form_;
+    if (retry) {
+      status = iterate(false, retry);
+      gram_answer = false;
     }
-    if (status == QpStatus::Solved) status = dual_iteration();
-    if (status == QpStatus::NumericalFailure || !x_.allFinite() ||
-        !multipliers_.head(active_count_).allFinite()) {
-      fail(result, QpStatus::NumericalFailure);
-      return result.status;
+    for (int attempt = 0;; ++attempt) {
+      if (status == QpStatus::NumericalFailure || !detail::all_finite(x_) ||
+          !detail::all_finite(multipliers_.head(active_count_))) {
+        fail(result, QpStatus::NumericalFailure);
+        return result.status;
+      }
+      write_result(result, status);
+      if (status != QpStatus::Solved || !settings.verify_solution || verify(result, settings)) return status;
+      if (!gram_answer || attempt > 0) break;
+      // The Gram form's answer failed the check: the one-by-one factorisation decides.
+      status = iterate(false, retry);
+      gram_answer = false;
     }
-    write_result(result, status);
-    if (status == QpStatus::Solved && settings.verify_solution && !verify(result, settings)) {
-      fail(result, QpStatus::NumericalFailure);
-      return result.status;
-    }
-    return status;
+    fail(result, QpStatus::NumericalFailure);
+    return result.status;
   }
 };
 

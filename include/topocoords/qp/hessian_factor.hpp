@@ -91,6 +91,26 @@ class HessianFactor {
     }
   }
 
+  /// W <- F^-1 W for a block of right-hand sides (n x any).
+  void apply_inverse_to_columns(Eigen::Ref<Matrix> W) {
+    if (W.cols() == 0 || size_ == 0) return;
+    if (!low_rank_) {
+      lower_solve_in_place<Scalar>(cholesky_, W);
+      return;
+    }
+    W.array().colwise() *= inv_sqrt_diagonal_.array();
+    if (rank_ == 0) return;
+    const Index cols = W.cols();
+    auto coords = block_coordinates_.topLeftCorner(rank_, cols);
+    auto solved = block_solved_.topLeftCorner(rank_, cols);
+    coords.setZero();
+    multiply_transpose_add<Scalar>(Scalar(1), range_basis_.leftCols(rank_), W, coords);
+    solved = coords;
+    lower_solve_in_place<Scalar>(small_cholesky_.topLeftCorner(rank_, rank_), solved);
+    solved -= coords;
+    multiply_add<Scalar>(Scalar(1), range_basis_.leftCols(rank_), solved, W);
+  }
+
  private:
   Index size_ = 0;
   bool low_rank_ = false;
@@ -101,6 +121,7 @@ class HessianFactor {
   Matrix small_cholesky_;       // low rank: Ls (lower, rank_ x rank_), Ls Ls' = I + S S'
   Index rank_ = 0;
   Vector coordinates_, solved_coordinates_;  // rank-sized scratch of the applications
+  Matrix block_coordinates_, block_solved_;  // their block versions (k x n)
   Vector probe_;                             // n: the lambda_min estimate, the basis rows
 
   // v += V (Ls^-1 - I) t, or V (Ls^-T - I) t (transposed), with t = V'v in coordinates_.
@@ -166,6 +187,8 @@ class HessianFactor {
     small_cholesky_.resize(k, k);
     coordinates_.resize(k);
     solved_coordinates_.resize(k);
+    block_coordinates_.resize(k, n);
+    block_solved_.resize(k, n);
     rank_ = 0;
     for (Index j = 0; j < k; ++j) {
       probe_ = p.J.row(j).transpose().cwiseProduct(inv_sqrt_diagonal_);

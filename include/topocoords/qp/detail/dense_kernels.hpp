@@ -3,6 +3,8 @@
 // packing buffers):
 //   gram_lower:            lower triangle of M'M
 //   cholesky_in_place:     A = L L' (lower triangle)
+//   lower_solve_in_place:  B <- L^-1 B (L lower triangular), by block forward substitution
+//   multiply_add:          C += alpha A B        multiply_transpose_add:  C += alpha A' B
 // Level-3 products run on 64 x 64 tiles of the result, 128 deep (64 * 128 * sizeof(long double)
 // = 128 KiB, Eigen's EIGEN_STACK_ALLOCATION_LIMIT, keeps the packing on the stack); small
 // Gram matrices and Cholesky factors use column dot products and matrix-vector products,
@@ -73,6 +75,63 @@ bool cholesky_in_place(Eigen::Ref<DynamicMatrix<Scalar>> A) {
     A.col(j).tail(n - j) /= sqrt(pivot);
   }
   return true;
+}
+
+/// B <- L^-1 B for the lower triangle of L (size x size, top-left block of the argument) and
+/// B (size x any).
+template <class Scalar>
+void lower_solve_in_place(const Eigen::Ref<const DynamicMatrix<Scalar>>& L, Eigen::Ref<DynamicMatrix<Scalar>> B) {
+  using Index = Eigen::Index;
+  const Index size = B.rows(), cols = B.cols();
+  for (Index c = 0; c < cols; c += kProductTile) {
+    const Index bc = std::min(kProductTile, cols - c);
+    for (Index i = 0; i < size; i += kProductTile) {
+      const Index bi = std::min(kProductTile, size - i);
+      auto rows = B.block(i, c, bi, bc);
+      for (Index d = 0; d < i; d += kProductDepth) {
+        const Index bd = std::min(kProductDepth, i - d);
+        rows.noalias() -= L.block(i, d, bi, bd) * B.block(d, c, bd, bc);
+      }
+      L.block(i, i, bi, bi).template triangularView<Eigen::Lower>().solveInPlace(rows);
+    }
+  }
+}
+
+/// C += alpha A B (A rows x depth, B depth x cols).
+template <class Scalar>
+void multiply_add(Scalar alpha, const Eigen::Ref<const DynamicMatrix<Scalar>>& A,
+                  const Eigen::Ref<const DynamicMatrix<Scalar>>& B, Eigen::Ref<DynamicMatrix<Scalar>> C) {
+  using Index = Eigen::Index;
+  const Index rows = C.rows(), cols = C.cols(), depth = A.cols();
+  for (Index c = 0; c < cols; c += kProductTile) {
+    const Index bc = std::min(kProductTile, cols - c);
+    for (Index i = 0; i < rows; i += kProductTile) {
+      const Index bi = std::min(kProductTile, rows - i);
+      for (Index d = 0; d < depth; d += kProductDepth) {
+        const Index bd = std::min(kProductDepth, depth - d);
+        C.block(i, c, bi, bc).noalias() += alpha * (A.block(i, d, bi, bd) * B.block(d, c, bd, bc));
+      }
+    }
+  }
+}
+
+/// C += alpha A' B (A depth x rows, B depth x cols).
+template <class Scalar>
+void multiply_transpose_add(Scalar alpha, const Eigen::Ref<const DynamicMatrix<Scalar>>& A,
+                            const Eigen::Ref<const DynamicMatrix<Scalar>>& B,
+                            Eigen::Ref<DynamicMatrix<Scalar>> C) {
+  using Index = Eigen::Index;
+  const Index rows = C.rows(), cols = C.cols(), depth = A.rows();
+  for (Index c = 0; c < cols; c += kProductTile) {
+    const Index bc = std::min(kProductTile, cols - c);
+    for (Index i = 0; i < rows; i += kProductTile) {
+      const Index bi = std::min(kProductTile, rows - i);
+      for (Index d = 0; d < depth; d += kProductDepth) {
+        const Index bd = std::min(kProductDepth, depth - d);
+        C.block(i, c, bi, bc).noalias() += alpha * (A.block(d, i, bd, bi).transpose() * B.block(d, c, bd, bc));
+      }
+    }
+  }
 }
 
 }  // namespace detail
