@@ -5,6 +5,17 @@
 //
 //   bench_qp --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 //
+// The suites of the speed issue (#17), each QP counted once per "us_per_qp" (time per QP):
+//   Random/n150_m300        8 random strictly convex problems (H = M M'/n + 0.1 I, unit-norm
+//                           two-sided rows |c_i x| <= b_i, b_i ~ U(0.5, 1.5)); warm: each
+//                           problem with g and the bounds perturbed by 1 %, seeded by the
+//                           unperturbed problem's answer
+//   Eq9/n42_k6_m64, Eq9/n84_k12_m104, Eq9/n288_k32_m400 (3/4 of the rows free): sequences of
+//                           frames of eq. (9): H = I + J'J (DiagonalPlusGram, k tracking rows),
+//                           m writhe rows |T + W dq| <= max(0.2, |T|), hard kinematic rows, the
+//                           trust region |dq| <= 0.1 and joint limits; each frame moves J, W, T,
+//                           the target and the joints a little; warm: frame f seeded by the
+//                           answer of frame f - 1
 // Baselines measured in the same run:
 //   Baseline/GoldfarbIdnani  a textbook dense dual active-set solver (Goldfarb & Idnani 1983 in
 //                            the form of quadprog / eiquadprog: J = L^-T Q kept as an n x n
@@ -25,6 +36,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Jacobi>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -32,6 +44,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "topocoords/qp.hpp"
@@ -379,6 +392,233 @@ void BM_Cholesky(benchmark::State& state, Shape shape, bool inverse) {
   state.counters["solves"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+// ---------------------------------------------------------------------------------------------
+// The suites of #17 (see the top of the file).
+
+struct Suite {
+  std::vector<QpProblem<double>> problems;      // solved cold and warm
+  std::vector<QpProblem<double>> predecessors;  // predecessors[i]'s answer seeds problems[i]
+};
+
+QpProblem<double> random_convex(Index n, Index m, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> unit(0, 1);
+  QpProblem<double> p;
+  Matrix M(n, n);
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < n; ++i) M(i, j) = gauss(rng);
+  p.H = M * M.transpose() / double(n);
+  p.H.diagonal().array() += 0.1;
+  p.H = (0.5 * (p.H + p.H.transpose())).eval();
+  p.g.resize(n);
+  for (Index i = 0; i < n; ++i) p.g(i) = gauss(rng);
+  p.C.resize(m, n);
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < m; ++i) p.C(i, j) = gauss(rng);
+  p.C.rowwise().normalize();
+  p.l.resize(m);
+  p.u.resize(m);
+  for (Index i = 0; i < m; ++i) {
+    const double b = 0.5 + unit(rng);
+    p.l(i) = -b;
+    p.u(i) = b;
+  }
+  p.A.resize(0, n);
+  p.b.resize(0);
+  return p;
+}
+
+Suite random_suite(Index n, Index m, int count) {
+  Suite s;
+  std::mt19937_64 rng(77);
+  std::normal_distribution<double> gauss(0, 1);
+  for (int k = 0; k < count; ++k) {
+    QpProblem<double> p = random_convex(n, m, 1000 + static_cast<std::uint64_t>(k));
+    QpProblem<double> next = p;
+    for (Index i = 0; i < n; ++i) next.g(i) *= 1 + 0.01 * gauss(rng);
+    for (Index i = 0; i < m; ++i) {
+      const double shift = 0.01 * gauss(rng);
+      next.l(i) += shift;
+      next.u(i) += shift;
+    }
+    s.predecessors.push_back(p);
+    s.problems.push_back(next);
+  }
+  return s;
+}
+
+struct Eq9Shape {
+  Index n, k, m, me;
+  double free_fraction;  // writhe rows dropped as free (l = -inf, u = +inf)
+};
+
+Suite eq9_sequence(const Eq9Shape& shape, int frames, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> unit(0, 1);
+  const Index n = shape.n, k = shape.k, m = shape.m, me = shape.me;
+  const double inf = std::numeric_limits<double>::infinity();
+  Matrix J(k, n), W(m, n), K(me, n);
+  for (Index j = 0; j < n; ++j) {
+    for (Index i = 0; i < k; ++i) J(i, j) = 0.3 * gauss(rng);
+    for (Index i = 0; i < m; ++i) W(i, j) = 0.05 * gauss(rng);
+    for (Index i = 0; i < me; ++i) K(i, j) = 0.2 * gauss(rng);
+  }
+  Vector T(m), e(k), r(me), q(n), q_lo(n), q_hi(n);
+  std::vector<char> free_row(static_cast<std::size_t>(m));
+  for (Index i = 0; i < m; ++i) {
+    T(i) = (unit(rng) < 0.15) ? (unit(rng) < 0.5 ? -1 : 1) * (0.17 + 0.03 * unit(rng)) : 0.36 * (unit(rng) - 0.5);
+    free_row[static_cast<std::size_t>(i)] = unit(rng) < shape.free_fraction;
+  }
+  for (Index i = 0; i < k; ++i) e(i) = 0.6 * gauss(rng);
+  for (Index i = 0; i < me; ++i) r(i) = 0.005 * gauss(rng);
+  for (Index i = 0; i < n; ++i) {
+    q(i) = 0.5 * gauss(rng);
+    q_lo(i) = q(i) - 0.02 - 0.3 * unit(rng);
+    q_hi(i) = q(i) + 0.02 + 0.3 * unit(rng);
+  }
+  std::vector<QpProblem<double>> all;
+  for (int f = 0; f < frames; ++f) {
+    QpProblem<double> p;
+    p.hessian_form = QpHessianForm::DiagonalPlusGram;
+    p.d = Vector::Ones(n);
+    p.J = J;
+    p.g = J.transpose() * e;  // minimise 1/2 |dq|^2 + 1/2 |J dq + e|^2
+    p.A = K;
+    p.b = r;
+    p.C = W;
+    p.l.resize(m);
+    p.u.resize(m);
+    for (Index i = 0; i < m; ++i) {
+      const double bound = std::max(0.2, std::abs(T(i)));
+      p.l(i) = free_row[static_cast<std::size_t>(i)] ? -inf : -bound - T(i);
+      p.u(i) = free_row[static_cast<std::size_t>(i)] ? inf : bound - T(i);
+    }
+    p.lb.resize(n);
+    p.ub.resize(n);
+    for (Index i = 0; i < n; ++i) {
+      p.lb(i) = std::min(std::max(-0.1, q_lo(i) - q(i)), 0.0);
+      p.ub(i) = std::max(std::min(0.1, q_hi(i) - q(i)), 0.0);
+    }
+    all.push_back(p);
+    // the next frame: the pose, the Jacobians and the targets move a little
+    for (Index j = 0; j < n; ++j) {
+      for (Index i = 0; i < k; ++i) J(i, j) += 0.003 * gauss(rng);
+      for (Index i = 0; i < m; ++i) W(i, j) += 0.0005 * gauss(rng);
+      for (Index i = 0; i < me; ++i) K(i, j) += 0.002 * gauss(rng);
+    }
+    for (Index i = 0; i < m; ++i) T(i) += 0.002 * gauss(rng);
+    for (Index i = 0; i < k; ++i) e(i) += 0.01 * gauss(rng);
+    for (Index i = 0; i < me; ++i) r(i) = 0.005 * gauss(rng);
+    for (Index i = 0; i < n; ++i) q(i) += 0.01 * gauss(rng);
+  }
+  Suite s;
+  for (std::size_t f = 1; f < all.size(); ++f) {
+    s.predecessors.push_back(all[f - 1]);
+    s.problems.push_back(all[f]);
+  }
+  return s;
+}
+
+// The textbook baseline's form of a problem: H dense, bounds as rows of C, free rows removed.
+QpProblem<double> textbook_form(const QpProblem<double>& p) {
+  const Index n = p.g.size();
+  const double inf = std::numeric_limits<double>::infinity();
+  QpProblem<double> t;
+  t.H = topocoords::dense_hessian(p);
+  t.g = p.g;
+  t.A = p.A;
+  t.b = p.b;
+  std::vector<Index> live;
+  for (Index i = 0; i < p.C.rows(); ++i)
+    if (!(p.l(i) == -inf && p.u(i) == inf)) live.push_back(i);
+  const Index rows = static_cast<Index>(live.size()) + (p.has_bounds() ? n : 0);
+  t.C.resize(rows, n);
+  t.l.resize(rows);
+  t.u.resize(rows);
+  for (std::size_t r = 0; r < live.size(); ++r) {
+    t.C.row(static_cast<Index>(r)) = p.C.row(live[r]);
+    t.l(static_cast<Index>(r)) = p.l(live[r]);
+    t.u(static_cast<Index>(r)) = p.u(live[r]);
+  }
+  if (p.has_bounds()) {
+    t.C.bottomRows(n) = Matrix::Identity(n, n);
+    t.l.tail(n) = p.lb.size() == n ? p.lb : Vector::Constant(n, -inf);
+    t.u.tail(n) = p.ub.size() == n ? p.ub : Vector::Constant(n, inf);
+  }
+  return t;
+}
+
+std::vector<Suite>& suites() {
+  static std::vector<Suite> all;
+  return all;
+}
+
+void report_suite(benchmark::State& state, std::size_t problems, double iterations, double active) {
+  state.counters["us_per_qp"] = benchmark::Counter(1e-6 * static_cast<double>(problems),
+                                                   benchmark::Counter::kIsIterationInvariantRate |
+                                                       benchmark::Counter::kInvert);
+  state.counters["iterations"] = iterations / static_cast<double>(problems);
+  state.counters["active"] = active / static_cast<double>(problems);
+}
+
+void BM_SuiteBuiltIn(benchmark::State& state, std::size_t which, bool warm) {
+  const Suite& suite = suites()[which];
+  DualActiveSetSolver<double> solver;
+  QpSettings<double> settings;
+  std::vector<QpResult<double>> seeds, answers;
+  for (std::size_t i = 0; i < suite.problems.size(); ++i) {
+    seeds.push_back(solver.solve(suite.predecessors[i], settings));
+    answers.push_back(solver.solve(suite.problems[i], settings));
+  }
+  QpResult<double> result;
+  double iterations = 0, active = 0;
+  for (std::size_t i = 0; i < suite.problems.size(); ++i) {
+    result.active_set = seeds[i].active_set;
+    solver.solve_into(suite.problems[i], settings, result, warm ? QpStart::Warm : QpStart::Cold);
+    check_same(result, answers[i]);
+    iterations += result.iterations;
+    active += static_cast<double>(result.active_set.size());
+  }
+  for (auto _ : state) {
+    for (std::size_t i = 0; i < suite.problems.size(); ++i) {
+      if (warm) result.active_set = seeds[i].active_set;  // the previous answer (no allocation)
+      solver.solve_into(suite.problems[i], settings, result, warm ? QpStart::Warm : QpStart::Cold);
+      benchmark::DoNotOptimize(result.x.data());
+    }
+  }
+  report_suite(state, suite.problems.size(), iterations, active);
+}
+
+void BM_SuiteTextbook(benchmark::State& state, std::size_t which) {
+  const Suite& suite = suites()[which];
+  std::vector<QpProblem<double>> dense;
+  for (const QpProblem<double>& p : suite.problems) dense.push_back(textbook_form(p));
+  TextbookGoldfarbIdnani gi;
+  Vector x;
+  double iterations = 0, active = 0;
+  for (std::size_t i = 0; i < dense.size(); ++i) {
+    if (!gi.solve(dense[i], x)) {
+      state.SkipWithError("baseline infeasible");
+      return;
+    }
+    QpResult<double> mine = DualActiveSetSolver<double>().solve(suite.problems[i]);
+    QpResult<double> theirs = mine;
+    theirs.x = x;
+    check_same(mine, theirs);
+    iterations += gi.iterations;
+    active += static_cast<double>(gi.active);
+  }
+  for (auto _ : state) {
+    for (const QpProblem<double>& p : dense) {
+      gi.solve(p, x);
+      benchmark::DoNotOptimize(x.data());
+    }
+  }
+  report_suite(state, dense.size(), iterations, active);
+}
+
 void register_all() {
   struct Named {
     const char* name;
@@ -403,6 +643,22 @@ void register_all() {
     benchmark::RegisterBenchmark(("DualActiveSet/DenseCold/" + tag).c_str(), BM_Cold, c.shape, false, false);
     benchmark::RegisterBenchmark(("DualActiveSet/StructuredCold/" + tag).c_str(), BM_Cold, c.shape, true, false);
     benchmark::RegisterBenchmark(("DualActiveSet/StructuredWarm/" + tag).c_str(), BM_Warm, c.shape, true);
+  }
+  struct NamedSuite {
+    const char* name;
+    Suite suite;
+  };
+  NamedSuite named[] = {{"Random/n150_m300", random_suite(150, 300, 8)},
+                        {"Eq9/n42_k6_m64", eq9_sequence({42, 6, 64, 3, 0.0}, 21, 7)},
+                        {"Eq9/n84_k12_m104", eq9_sequence({84, 12, 104, 24, 0.0}, 21, 8)},
+                        {"Eq9/n288_k32_m400", eq9_sequence({288, 32, 400, 24, 0.75}, 11, 9)}};
+  for (NamedSuite& ns : named) {
+    const std::size_t id = suites().size();
+    suites().push_back(std::move(ns.suite));
+    const std::string tag = ns.name;
+    benchmark::RegisterBenchmark(("Baseline/GoldfarbIdnani/" + tag).c_str(), BM_SuiteTextbook, id);
+    benchmark::RegisterBenchmark(("DualActiveSet/Cold/" + tag).c_str(), BM_SuiteBuiltIn, id, false);
+    benchmark::RegisterBenchmark(("DualActiveSet/Warm/" + tag).c_str(), BM_SuiteBuiltIn, id, true);
   }
   benchmark::RegisterBenchmark("DualActiveSet/BoundsNative/n288_m400", BM_Cold, kLargeBounds, false, false);
   benchmark::RegisterBenchmark("DualActiveSet/BoundsAsRows/n288_m400", BM_Cold, kLargeBounds, false, true);
