@@ -107,6 +107,10 @@ class DualActiveSetSolver {
   Vector lower_, upper_, normal_norm_;
   std::vector<unsigned char> kind_;
   std::vector<signed char> active_side_;  // 0 inactive, +1 / -1: active with normal +row / -row
+  // The scan for a violated constraint: value < scan_lower_ or value > scan_upper_ (the bounds
+  // moved out by half the feasibility tolerance: a superset of violation_exceeds, filtered in
+  // one vectorised pass), scan_exclusion_ 0 for an inactive inequality and -inf otherwise.
+  Vector scan_lower_, scan_upper_, scan_exclusion_, scan_excess_, scan_score_;
 
   // the working set, in order of addition: column k of N is active_signs_(k) * row(active_ids_[k])
   std::vector<Index> active_ids_;
@@ -129,6 +133,7 @@ class DualActiveSetSolver {
   Vector dual_direction_;       // r = R^-1 c
   Vector live_row_multipliers_;
   Vector gram_factor_times_x_;  // J x (DiagonalPlusGram), for the objective and H x
+  Vector equality_row_values_;  // A x for the working set's rows of A
 
   // Row screening: row_values_(i) = c_i'x at the moment the path length of x was
   // row_value_path_length_(i); since then |c_i'x - row_values_(i)| <= |c_i| (path_length_ -
@@ -142,21 +147,26 @@ class DualActiveSetSolver {
 
   static Scalar inf() { return std::numeric_limits<Scalar>::infinity(); }
 
-  /// Every |entry| <= sqrt(max()) (an empty matrix passes; NaN fails).
+  /// max |entry| (0 for an empty matrix, NaN when an entry is NaN): one vectorised pass that
+  /// tests finiteness and range together.
+  template <class Derived>
+  static Scalar largest_magnitude(const Eigen::DenseBase<Derived>& m) {
+    if (m.size() == 0) return Scalar(0);
+    return m.derived().cwiseAbs().template maxCoeff<Eigen::PropagateNaN>();
+  }
+
+  /// Every |entry| <= sqrt(max()): beyond that, squares and products of the data overflow
+  /// (a NaN or an infinity fails as well).
   template <class Derived>
   static bool within_range(const Eigen::DenseBase<Derived>& m) {
     using std::sqrt;
-    const Scalar limit = sqrt(std::numeric_limits<Scalar>::max());
-    // max of |v| and the limit comparison: a NaN entry compares false (max propagates it
-    // through the reduction's comparisons only unreliably, so test it explicitly).
-    if (m.size() == 0) return true;
-    const Scalar largest = m.derived().array().abs().maxCoeff();
-    return largest <= limit && !m.derived().hasNaN();
+    return largest_magnitude(m) <= sqrt(std::numeric_limits<Scalar>::max());
   }
 
   template <class Derived>
   static bool any_nan(const Eigen::DenseBase<Derived>& m) {
-    return m.size() != 0 && m.hasNaN();
+    using std::isnan;
+    return isnan(largest_magnitude(m));  // infinities are allowed here
   }
 
   static std::size_t at(Index i) { return static_cast<std::size_t>(i); }
@@ -250,75 +260,90 @@ class DualActiveSetSolver {
       return QpStatus::InvalidInput;
 
     if (any_nan(p.l) || any_nan(p.u) || any_nan(p.lb) || any_nan(p.ub)) return QpStatus::InvalidInput;
-    // The live rows of C (a row with l = -inf and u = +inf constrains nothing and is not read).
-    live_rows_.clear();
-    live_rows_.reserve(static_cast<std::size_t>(rows_of_c_));  // once: the live count varies frame to frame
-    live_index_of_row_.assign(static_cast<std::size_t>(rows_of_c_), Index(-1));
-    for (Index i = 0; i < rows_of_c_; ++i) {
-      if (p.l(i) == -inf() && p.u(i) == inf()) continue;
-      live_index_of_row_[static_cast<std::size_t>(i)] = static_cast<Index>(live_rows_.size());
-      live_rows_.push_back(i);
-    }
-    mi_ = static_cast<Index>(live_rows_.size());
-    num_constraints_ = me_ + mi_ + nb_;
-    if (!detail::all_finite(p.g) || !detail::all_finite(p.A) || !detail::all_finite(p.b)) return QpStatus::InvalidInput;
     // Magnitudes beyond sqrt(max()) (1.3e154 in double): squares and products of the data would
     // overflow (dependency and feasibility tests included), so such a problem is rejected rather
     // than answered wrongly. Rescale it. (Found by fuzz_qp: a row 1e300 * x = 0 was accepted.)
-    if (!within_range(p.g) || !within_range(p.A) || !within_range(p.b) ||
-        !within_range(p.H) || !within_range(p.d) || !within_range(p.J))
-      return QpStatus::InvalidInput;
-    if (mi_ == rows_of_c_) {
-      if (!detail::all_finite(p.C) || !within_range(p.C)) return QpStatus::InvalidInput;
-    } else {
-      for (Index i : live_rows_)
-        if (!within_range(p.C.row(i))) return QpStatus::InvalidInput;  // NaN fails as well
+    // The same single pass rejects NaN and infinite entries.
+    if (!within_range(p.g) || !within_range(p.A) || !within_range(p.b)) return QpStatus::InvalidInput;
+    const Scalar largest_h = largest_magnitude(p.H);
+    {
+      using std::sqrt;
+      if (!(largest_h <= sqrt(std::numeric_limits<Scalar>::max()))) return QpStatus::InvalidInput;
     }
+    if (!within_range(p.d) || !within_range(p.J)) return QpStatus::InvalidInput;
     if (p.hessian_form == QpHessianForm::Dense) {
-      if (!detail::all_finite(p.H)) return QpStatus::InvalidInput;
-      if (n > 0) {
-        const Scalar tol = s.symmetry_tolerance * p.H.cwiseAbs().maxCoeff();
-        for (Index j = 0; j + 1 < n; ++j)
-          if (!((p.H.col(j).tail(n - j - 1) - p.H.row(j).tail(n - j - 1).transpose()).cwiseAbs().maxCoeff() <= tol))
-            return QpStatus::InvalidInput;
-      }
+      if (!symmetric(p.H, s.symmetry_tolerance * largest_h)) return QpStatus::InvalidInput;
     } else {
-      if (!detail::all_finite(p.d) || !detail::all_finite(p.J)) return QpStatus::InvalidInput;
-      for (Index i = 0; i < n; ++i)
-        if (!(p.d(i) > 0)) return QpStatus::InvalidInput;
+      if (n > 0 && !(p.d.minCoeff() > 0)) return QpStatus::InvalidInput;
+    }
+    // The live rows of C, gathered transposed into row_normals_ (a row with l = -inf and
+    // u = +inf constrains nothing and is not read), then checked in one contiguous pass.
+    live_rows_.resize(at(rows_of_c_));  // first mi_ entries used
+    live_index_of_row_.resize(at(rows_of_c_));
+    {
+      const Scalar* lower = p.l.data();
+      const Scalar* upper = p.u.data();
+      Index live = 0;
+      for (Index i = 0; i < rows_of_c_; ++i) {
+        const bool is_free = lower[i] == -inf() && upper[i] == inf();
+        live_index_of_row_[at(i)] = is_free ? Index(-1) : live;
+        live_rows_[at(live)] = i;
+        live += is_free ? 0 : 1;
+      }
+      mi_ = live;
+    }
+    num_constraints_ = me_ + mi_ + nb_;
+    if (mi_ == rows_of_c_) {
+      if (!within_range(p.C)) return QpStatus::InvalidInput;
+      row_normals_ = p.C.transpose();
+    } else {
+      row_normals_.resize(n_, rows_of_c_);
+      for (Index k = 0; k < mi_; ++k) row_normals_.col(k) = p.C.row(live_rows_[at(k)]).transpose();
+      if (!within_range(row_normals_.leftCols(mi_))) return QpStatus::InvalidInput;
     }
     return QpStatus::Solved;
+  }
+
+  // |H_ij - H_ji| <= tolerance for all i, j, compared by 32 x 32 tiles (the transposed reads
+  // stay in cache).
+  static bool symmetric(const Matrix& H, Scalar tolerance) {
+    const Index n = H.rows();
+    constexpr Index tile = 32;
+    for (Index j = 0; j < n; j += tile) {
+      const Index bj = std::min(tile, n - j);
+      for (Index i = j; i < n; i += tile) {
+        const Index bi = std::min(tile, n - i);
+        const Scalar gap = (H.block(i, j, bi, bj) - H.block(j, i, bj, bi).transpose()).cwiseAbs().maxCoeff();
+        if (!(gap <= tolerance)) return false;
+      }
+    }
+    return true;
   }
 
   // Classifies every constraint; Infeasible for l > u, l = +inf, u = -inf, inconsistent zero rows.
   QpStatus classify() {
     const Problem& p = *problem_;
-    const Index capacity = me_ + rows_of_c_ + nb_;  // >= num_constraints_: no allocation when the live count changes
+    const Index capacity = me_ + rows_of_c_ + nb_;  // no allocation when the live count changes
     lower_.resize(capacity);
     upper_.resize(capacity);
     normal_norm_.resize(capacity);
-    kind_.reserve(static_cast<std::size_t>(capacity));
-    active_side_.reserve(static_cast<std::size_t>(capacity));
-    kind_.resize(static_cast<std::size_t>(num_constraints_));
-    active_side_.assign(static_cast<std::size_t>(num_constraints_), 0);
+    kind_.reserve(at(capacity));
+    active_side_.reserve(at(capacity));
+    kind_.resize(at(num_constraints_));
+    active_side_.assign(at(num_constraints_), 0);
     if (me_ > 0) {
       lower_.head(me_) = p.b;
       upper_.head(me_) = p.b;
       normal_norm_.head(me_) = p.A.rowwise().norm();
     }
     if (mi_ > 0) {
-      // C' of the live rows, contiguous: scans, row products, normals
       if (mi_ == rows_of_c_) {
         lower_.segment(me_, mi_) = p.l;
         upper_.segment(me_, mi_) = p.u;
-        row_normals_ = p.C.transpose();
       } else {
-        row_normals_.resize(n_, rows_of_c_);
         for (Index k = 0; k < mi_; ++k) {
-          const Index i = live_rows_[static_cast<std::size_t>(k)];
-          lower_(me_ + k) = p.l(i);
-          upper_(me_ + k) = p.u(i);
-          row_normals_.col(k) = p.C.row(i).transpose();
+          lower_(me_ + k) = p.l(live_rows_[at(k)]);
+          upper_(me_ + k) = p.u(live_rows_[at(k)]);
         }
       }
       normal_norm_.segment(me_, mi_) = row_normals_.leftCols(mi_).colwise().norm().transpose();
@@ -330,19 +355,27 @@ class DualActiveSetSolver {
       else upper_.segment(me_ + mi_, nb_).setConstant(inf());
       normal_norm_.segment(me_ + mi_, nb_).setOnes();
     }
+    scan_lower_.resize(capacity);
+    scan_upper_.resize(capacity);
+    scan_exclusion_.resize(capacity);
+    scan_excess_.resize(capacity);
+    scan_score_.resize(capacity);
     for (Index id = 0; id < num_constraints_; ++id) {
       const Scalar lo = lower_(id), hi = upper_(id);
-      auto& t = kind_[static_cast<std::size_t>(id)];
+      const Scalar half = Scalar(0.5) * feasibility_tolerance_;
+      scan_lower_(id) = lo == -inf() ? lo : lo - half * std::max(normal_norm_(id), std::abs(lo));
+      scan_upper_(id) = hi == inf() ? hi : hi + half * std::max(normal_norm_(id), std::abs(hi));
+      auto& kind = kind_[at(id)];
       if (lo > hi || lo == inf() || hi == -inf()) return QpStatus::Infeasible;
       if (normal_norm_(id) == 0) {  // 0 in [lo, hi] up to the tolerance, else no x satisfies the row
         if (lo > feasibility_tolerance_ || hi < -feasibility_tolerance_) return QpStatus::Infeasible;
-        t = kIgnored;
+        kind = kIgnored;
       } else if (lo == hi) {
-        t = kEquality;
+        kind = kEquality;
       } else if (lo == -inf() && hi == inf()) {
-        t = kIgnored;
+        kind = kIgnored;
       } else {
-        t = kInequality;
+        kind = kInequality;
       }
     }
     return QpStatus::Solved;
@@ -369,6 +402,7 @@ class DualActiveSetSolver {
     row_value_path_length_.resize(rows_of_c_);
     live_row_multipliers_.resize(rows_of_c_);
     gram_factor_times_x_.resize(problem_->hessian_form == QpHessianForm::Dense ? 0 : problem_->J.rows());
+    equality_row_values_.resize(me_);
     path_length_ = 0;
     row_values_stale_ = true;
     active_count_ = 0;
@@ -384,6 +418,18 @@ class DualActiveSetSolver {
     active_rhs_(k) = rhs;
     multipliers_(k) = multiplier;
     active_side_[at(id)] = static_cast<signed char>(sign > 0 ? 1 : -1);
+    scan_exclusion_(id) = -inf();
+  }
+
+  void mark_inactive(Index id) {
+    active_side_[at(id)] = 0;
+    scan_exclusion_(id) = kind_[at(id)] == kInequality ? Scalar(0) : -inf();
+  }
+
+  // No constraint in the working set.
+  void clear_working_set_marks() {
+    active_count_ = 0;
+    for (Index id = 0; id < num_constraints_; ++id) mark_inactive(id);
   }
 
   // Appends a constraint whose w_perp (normal_residual_, norm rho) and c = Q'w (coefficients_)
@@ -402,7 +448,7 @@ class DualActiveSetSolver {
   // W'W still holds.
   void drop_active(Index k) {
     const Index q = active_count_;
-    active_side_[at(active_ids_[at(k)])] = 0;
+    mark_inactive(active_ids_[at(k)]);
     for (Index j = k; j + 1 < q; ++j) {
       triangle_.col(j).head(j + 2) = triangle_.col(j + 1).head(j + 2);
       active_ids_[at(j)] = active_ids_[at(j + 1)];
@@ -427,6 +473,20 @@ class DualActiveSetSolver {
       if (is_inequality(k) && multipliers_(k) < 0) multipliers_(k) = 0;
   }
 
+  // out(k) = row(active_ids_[k])' v for the working set (without the signs); the rows of A by
+  // one product when the working set holds any.
+  template <class Derived, class Out>
+  void working_set_row_values(const Eigen::MatrixBase<Derived>& v, Out&& out) {
+    const Index q = active_count_;
+    bool holds_rows_of_a = false;
+    for (Index k = 0; k < q && !holds_rows_of_a; ++k) holds_rows_of_a = active_ids_[at(k)] < me_;
+    if (holds_rows_of_a) equality_row_values_.noalias() = problem_->A * v;
+    for (Index k = 0; k < q; ++k) {
+      const Index id = active_ids_[at(k)];
+      out(k) = id < me_ ? equality_row_values_(id) : row_value(id, v);
+    }
+  }
+
   // r = R^-1 c
   void compute_dual_direction() {
     const Index q = active_count_;
@@ -448,8 +508,8 @@ class DualActiveSetSolver {
     }
     const auto R = triangle_.topLeftCorner(q, q);
     auto rhs = coefficients_.head(q);
-    for (Index k = 0; k < q; ++k)
-      rhs(k) = active_rhs_(k) - active_signs_(k) * row_value(active_ids_[at(k)], unconstrained_x_);
+    working_set_row_values(unconstrained_x_, rhs);
+    rhs = active_rhs_.head(q) - active_signs_.head(q).cwiseProduct(rhs);
     R.template triangularView<Eigen::Upper>().adjoint().solveInPlace(rhs);
     multipliers_.head(q) = rhs;
     R.template triangularView<Eigen::Upper>().solveInPlace(multipliers_.head(q));
@@ -463,8 +523,8 @@ class DualActiveSetSolver {
     factor_.apply_inverse_transpose(normal_residual_);
     x_ = unconstrained_x_ + normal_residual_;
     auto residual = coefficients_.head(q);
-    for (Index k = 0; k < q; ++k)
-      residual(k) = active_rhs_(k) - active_signs_(k) * row_value(active_ids_[at(k)], x_);
+    working_set_row_values(x_, residual);
+    residual = active_rhs_.head(q) - active_signs_.head(q).cwiseProduct(residual);
     R.template triangularView<Eigen::Upper>().adjoint().solveInPlace(residual);
     R.template triangularView<Eigen::Upper>().solveInPlace(residual);
     multipliers_.head(q) += residual;
@@ -555,9 +615,8 @@ class DualActiveSetSolver {
   // constraint, then the warm start's entries; one whose normal depends on those before it is
   // left out (an equality then has to hold at the end, see dependent_equalities_hold).
   void factorize_one_by_one() {
-    active_count_ = 0;
+    clear_working_set_marks();
     form_ = WorkingSetForm::Orthonormal;
-    std::fill(active_side_.begin(), active_side_.end(), static_cast<signed char>(0));
     for (Index id = 0; id < num_constraints_; ++id) {
       if (kind_[at(id)] != kEquality || active_count_ >= n_) continue;
       add_if_independent(id, Scalar(1), lower_(id));
@@ -623,58 +682,64 @@ class DualActiveSetSolver {
   // The most violated inactive inequality (largest violation / |row|), lowest id on ties.
   bool pick_violated(Index& id_out, Scalar& sign_out) {
     if (mi_ > 0) {
-      if (!row_values_stale_) {  // screen: which rows can have moved past a bound since evaluated?
+      const auto lower = lower_.segment(me_, mi_), upper = upper_.segment(me_, mi_);
+      auto values = row_values_.head(mi_);
+      auto margin = scan_excess_.head(mi_);
+      if (!row_values_stale_) {
+        // Screen: which rows can have moved past a bound since they were evaluated? A row is a
+        // candidate when the ball of radius |c_i| (path length since) around its value reaches
+        // a bound: margin > 0.
+        const auto radius = normal_norm_.segment(me_, mi_).cwiseProduct(
+            (Vector::Constant(mi_, path_length_) - row_value_path_length_.head(mi_)));
+        margin = (lower - (values - radius)).cwiseMax((values + radius) - upper) + scan_exclusion_.segment(me_, mi_);
         Index candidates = 0;
-        for (Index i = 0; i < mi_; ++i) {
-          const Index id = me_ + i;
-          if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) continue;
-          const Scalar radius = normal_norm_(id) * (path_length_ - row_value_path_length_(i));
-          if (row_values_(i) - radius < lower_(id) || row_values_(i) + radius > upper_(id)) ++candidates;
-        }
+        for (Index i = 0; i < mi_; ++i) candidates += margin(i) > 0 ? 1 : 0;
         if (4 * candidates > mi_) {
           row_values_stale_ = true;  // a product is cheaper than many row dots
         } else {
           for (Index i = 0; i < mi_; ++i) {
-            const Index id = me_ + i;
-            if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) continue;
-            const Scalar radius = normal_norm_(id) * (path_length_ - row_value_path_length_(i));
-            if (row_values_(i) - radius < lower_(id) || row_values_(i) + radius > upper_(id)) {
-              row_values_(i) = row_normals_.col(i).dot(x_);
-              row_value_path_length_(i) = path_length_;
-            }
+            if (!(margin(i) > 0)) continue;
+            values(i) = row_normals_.col(i).dot(x_);
+            row_value_path_length_(i) = path_length_;
           }
         }
       }
       if (row_values_stale_) {
-        row_values_.head(mi_).noalias() = row_normals_.leftCols(mi_).transpose() * x_;
+        values.noalias() = row_normals_.leftCols(mi_).transpose() * x_;
         row_value_path_length_.head(mi_).setConstant(path_length_);
         row_values_stale_ = false;
       }
     }
+    // One vectorised pass: excess > 0 marks the candidates (the bounds moved out by half the
+    // tolerance), score the violation / |row|; the exact test decides for a candidate that
+    // would become the best.
     Scalar best = 0;
     id_out = -1;
-    auto consider = [&](Index id, Scalar value) {
-      if (kind_[at(id)] != kInequality || active_side_[at(id)] != 0) return;
-      const Scalar below = lower_(id) - value;
-      const Scalar above = value - upper_(id);
-      if (below > 0 && violation_exceeds(below, id, lower_(id))) {
-        const Scalar score = below / normal_norm_(id);
-        if (score > best) {
-          best = score;
+    auto scan = [&](Index first, Index count, const auto& values) {
+      auto excess = scan_excess_.head(count);
+      auto score = scan_score_.head(count);
+      const auto lower = lower_.segment(first, count), upper = upper_.segment(first, count);
+      excess = (scan_lower_.segment(first, count) - values).cwiseMax(values - scan_upper_.segment(first, count)) +
+               scan_exclusion_.segment(first, count);
+      score = (lower - values).cwiseMax(values - upper).cwiseQuotient(normal_norm_.segment(first, count));
+      for (Index i = 0; i < count; ++i) {
+        if (!(excess(i) > 0) || !(score(i) > best)) continue;
+        const Index id = first + i;
+        const Scalar below = lower(i) - values(i);
+        const Scalar above = values(i) - upper(i);
+        if (below > 0 && violation_exceeds(below, id, lower(i))) {
+          best = score(i);
           id_out = id;
           sign_out = 1;
-        }
-      } else if (above > 0 && violation_exceeds(above, id, upper_(id))) {
-        const Scalar score = above / normal_norm_(id);
-        if (score > best) {
-          best = score;
+        } else if (above > 0 && violation_exceeds(above, id, upper(i))) {
+          best = score(i);
           id_out = id;
           sign_out = -1;
         }
       }
     };
-    for (Index i = 0; i < mi_; ++i) consider(me_ + i, row_values_(i));
-    for (Index i = 0; i < nb_; ++i) consider(me_ + mi_ + i, x_(i));
+    if (mi_ > 0) scan(me_, mi_, row_values_.head(mi_));
+    if (nb_ > 0) scan(me_ + mi_, nb_, x_);
     return id_out >= 0;
   }
 
@@ -755,7 +820,7 @@ class DualActiveSetSolver {
     used_gram_form_ = false;
     path_length_ = 0;
     row_values_stale_ = true;
-    std::fill(active_side_.begin(), active_side_.end(), static_cast<signed char>(0));
+    clear_working_set_marks();
     if (n_ == 0) {
       x_ = unconstrained_x_;
       return dual_iteration();
@@ -864,9 +929,10 @@ class DualActiveSetSolver {
     }
     if (!(normal_residual_.template lpNorm<Eigen::Infinity>() <= s.verification_tolerance * scale)) return false;
     const Scalar xnorm = x_.template lpNorm<Eigen::Infinity>();
+    working_set_row_values(x_, correction_);
     for (Index k = 0; k < active_count_; ++k) {
       const Index id = active_ids_[at(k)];
-      const Scalar value = active_signs_(k) * row_value(id, x_);
+      const Scalar value = active_signs_(k) * correction_(k);
       const Scalar slack = std::abs(value - active_rhs_(k));
       if (!(slack <= s.verification_tolerance * std::max(normal_norm_(id) * std::max(Scalar(1), xnorm), std::abs(active_rhs_(k)))))
         return false;

@@ -32,7 +32,8 @@ template <class Scalar>
 using DynamicMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
 
 /// The lower triangle (diagonal included) of M'M (M rows x cols) into G (cols x cols or
-/// larger, top-left block); the strict upper triangle of that block is left as it was.
+/// larger, top-left block). The strict upper triangle of that block is not meaningful (the
+/// diagonal tiles leave zeros there); readers use the lower triangle only.
 template <class Scalar>
 void gram_lower(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Eigen::Ref<DynamicMatrix<Scalar>> G) {
   using Index = Eigen::Index;
@@ -50,7 +51,11 @@ void gram_lower(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Eigen::Ref<Dyn
       block.setZero();
       for (Index d = 0; d < depth; d += kProductDepth) {
         const Index bd = std::min(kProductDepth, depth - d);
-        block.noalias() += M.block(d, i, bd, bi).transpose() * M.block(d, j, bd, bj);
+        if (i == j) {  // a diagonal tile: its lower triangle only (half the flops)
+          block.template selfadjointView<Eigen::Lower>().rankUpdate(M.block(d, i, bd, bi).transpose());
+        } else {
+          block.noalias() += M.block(d, i, bd, bi).transpose() * M.block(d, j, bd, bj);
+        }
       }
     }
   }

@@ -1,7 +1,7 @@
 // topocoords/qp/detail/gram_schmidt.hpp — v <- (I - Q Q') v for the first q columns of an
 // orthonormal Q, by classical Gram–Schmidt, repeated only while a pass cancels much of v
-// (Daniel, Gragg, Kaufman & Stewart 1976): a second pass when the first left less than 1/sqrt(2)
-// of |v|, a third when the second removed more than half; v lies in span(Q) to working
+// (Daniel, Gragg, Kaufman & Stewart 1976): a second pass when the first left less than 1/8 of
+// |v|, a third when the second removed more than half; v lies in span(Q) to working
 // precision when the third removes more than half again. The coefficients Q'v (summed over the
 // passes) are returned too: they are the new column of R in F^-1 N = Q R. Used by
 // qp/hessian_factor.hpp and qp/dual_active_set.hpp; docs/qp.md, "Factorisation". Not public.
@@ -31,8 +31,10 @@ typename VectorType::Scalar project_out(const Basis& Q, Eigen::Index q, VectorTy
   c.noalias() = basis.transpose() * v;
   v.noalias() -= basis * c;
   Scalar previous = v.norm();
-  // |v_perp| >= |v| / sqrt(2): orthogonal to working precision after one pass.
-  if (previous * previous * Scalar(2) >= before * before) return previous;
+  // One pass leaves v_perp orthogonal to Q up to about (|v| / |v_perp|) units of the rounding
+  // of the pass; when |v_perp| >= |v| / 8 that is at most 8 units, and a second pass is spent
+  // only below that.
+  if (previous * Scalar(8) >= before) return previous;
   for (int pass = 0; pass < 2; ++pass) {
     dc.noalias() = basis.transpose() * v;
     v.noalias() -= basis * dc;
