@@ -36,8 +36,10 @@
 #include <vector>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -88,8 +90,8 @@ int main(int argc, char** argv) {
   rz << 0, 1, 0, -1, 0, 0, 0, 0, 1;  // the chain runs along -y
   tree.set_offset_rotation(base, rz);
   const int segments = 12;
-  const int tip = topocoords::add_serial_chain<double>(
-      tree, base, Eigen::Vector3d::Zero(), segments, topocoords::JointType::Gimbal, 0.045, "c");
+  const int tip = topocoords::add_serial_body<double>(tree, base, Eigen::Vector3d::Zero(), segments,
+                                                      topocoords::JointType::Gimbal, 0.045, "c");
   const auto chain = topocoords::point_path(tree, tree.find_link("c0"), tip);
   const Eigen::Index nq = tree.num_coordinates();
 
@@ -198,6 +200,15 @@ int main(int argc, char** argv) {
   }
   if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
     std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+    return 1;
+  }
+  if (!opt.frames_path.empty() &&
+      !topocoords_examples::write_frames_sidecar(
+          opt.frames_path,
+          topocoords_examples::sidecar_for(
+              motion, "bundle", {"C", "bundle 0", "bundle 1", "bundle 2", "avoid 0", "avoid 1"},
+              {{0, 1}, {0, 2}, {0, 3}, {0, 4}, {0, 5}}))) {
+    std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
     return 1;
   }
   if (!opt.svg_path.empty()) {

@@ -28,8 +28,10 @@
 #include <vector>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/loops.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
@@ -72,7 +74,7 @@ int main(int argc, char** argv) {
   const int torso = tree.add_joint(topocoords::kRootLink, topocoords::JointType::Free,
                                    Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity(), "torso");
   const int segments = 8;
-  const int tip = topocoords::add_serial_chain<double>(
+  const int tip = topocoords::add_serial_body<double>(
       tree, torso, Eigen::Vector3d::Zero(), segments, topocoords::JointType::Gimbal, 0.1, "arm");
   const topocoords::PointChain<double> arm =
       topocoords::point_path(tree, tree.find_link("arm0"), tip);
@@ -177,6 +179,14 @@ int main(int argc, char** argv) {
   }
   if (!opt.frames_path.empty() && !motion.write_frames_csv(opt.frames_path)) {
     std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+    return 1;
+  }
+  if (!opt.frames_path.empty() &&
+      !topocoords_examples::write_frames_sidecar(
+          opt.frames_path, topocoords_examples::sidecar_for(
+                               motion, "through_rings", {"arm", "ring 0", "ring 1", "ring 2"},
+                               {{0, 1}, {0, 2}, {0, 3}}, {false, true, true, true}))) {
+    std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
     return 1;
   }
   if (!opt.svg_path.empty()) {

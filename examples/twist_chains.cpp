@@ -49,9 +49,11 @@
 #include <Eigen/Core>
 
 #include "common/motion.hpp"
-#include "topocoords/chain.hpp"
+#include "common/sidecar.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -225,12 +227,12 @@ int main(int argc, char** argv) {
   const auto t_start = std::chrono::steady_clock::now();
 
   Scene sc;
-  const int tip1 = topocoords::add_serial_chain<double>(sc.tree, topocoords::kRootLink,
-                                                        Eigen::Vector3d::Zero(), kSegments,
-                                                        JointType::Universal, 1.0, "a");
-  const int tip2 = topocoords::add_serial_chain<double>(sc.tree, topocoords::kRootLink,
-                                                        Eigen::Vector3d(0, 0.5, 0), kSegments,
-                                                        JointType::Universal, 1.0, "b");
+  const int tip1 =
+      topocoords::add_serial_body<double>(sc.tree, topocoords::kRootLink, Eigen::Vector3d::Zero(),
+                                          kSegments, JointType::Universal, 1.0, "a");
+  const int tip2 = topocoords::add_serial_body<double>(sc.tree, topocoords::kRootLink,
+                                                       Eigen::Vector3d(0, 0.5, 0), kSegments,
+                                                       JointType::Universal, 1.0, "b");
   sc.A = topocoords::point_path(sc.tree, sc.tree.find_link("a0"), tip1);
   sc.B = topocoords::point_path(sc.tree, sc.tree.find_link("b0"), tip2);
   const Eigen::Index nq = sc.tree.num_coordinates();
@@ -316,6 +318,11 @@ int main(int argc, char** argv) {
   if (!opt.frames_path.empty()) {
     if (!all.write_frames_csv(opt.frames_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.frames_path.c_str());
+      return 1;
+    }
+    if (!ex::write_frames_sidecar(opt.frames_path, ex::sidecar_for(all, "twist_chains",
+                                                                   {"chain 1", "chain 2"}, {{0, 1}}))) {
+      std::fprintf(stderr, "cannot write %s.json\n", opt.frames_path.c_str());
       return 1;
     }
     if (!opt.quiet) std::printf("wrote %s\n", opt.frames_path.c_str());

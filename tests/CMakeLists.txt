@@ -20,7 +20,7 @@ unset(CMAKE_REQUIRED_LIBRARIES)
 # Test executables to build at -O0 whatever the build type (appended after its flags, so -O0
 # wins): the sanitizer preset lists the AutoDiff-heavy tests, which take 2.5x longer to compile
 # at -O1 under ASan than they take to run at -O0; the long numeric sweeps stay at -O1.
-set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_chain;test_gli)")
+set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_kinematics_tree;test_gli)")
 
 file(GLOB _tc_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(_src IN LISTS _tc_test_sources)
@@ -40,3 +40,15 @@ foreach(_src IN LISTS _tc_test_sources)
   target_compile_definitions(${_name} PRIVATE TOPOCOORDS_ENABLE_ENSURE=1)
   catch_discover_tests(${_name} TEST_PREFIX "${_name}:" PROPERTIES TIMEOUT 600)
 endforeach()
+
+# test_bvh tests the examples' BVH reader (examples/common/bvh.hpp) and the shipped clip; it
+# finds the clip through this definition, never through a relative path.
+if(TARGET test_bvh)
+  target_include_directories(test_bvh PRIVATE "${PROJECT_SOURCE_DIR}/examples")
+  target_compile_definitions(test_bvh PRIVATE
+    TOPOCOORDS_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
+endif()
+
+# tools/viewer.html and the sidecar writer of the examples (label "viewer"); the browser test
+# only where chromium is found.
+add_subdirectory(viewer)
