@@ -279,7 +279,7 @@ TEST_CASE("coordinates: zero and empty matrices give (0, 0, (0, 0))", "[coordina
     CHECK(J.rows() == 4);
     CHECK(J.cols() == n1 * n2);
     CHECK(J.row(0).isOnes());
-    CHECK(J.bottomRows(3).isZero(0));
+    if (J.cols() > 0) CHECK(J.bottomRows(3).isZero(0));  // no block of an empty matrix's null data
   }
 }
 

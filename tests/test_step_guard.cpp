@@ -97,9 +97,12 @@ CoplanarRun coplanar_twist(unsigned seed, bool guarded, int frames, double conta
 }  // namespace
 
 TEST_CASE("step guard: coplanar parallel chains twisted by pair tracking never pass through") {
+  // 40 runs; TOPOCOORDS_TEST_COPLANAR_RUNS overrides the count (CI's sanitizer build runs fewer).
+  unsigned runs = 40;
+  if (const char* env = std::getenv("TOPOCOORDS_TEST_COPLANAR_RUNS")) runs = static_cast<unsigned>(std::atoi(env));
   int unguarded = 0, guarded = 0;
   double min_guarded = std::numeric_limits<double>::infinity();
-  for (unsigned seed = 0; seed < 40; ++seed) {
+  for (unsigned seed = 0; seed < runs; ++seed) {
     unguarded += coplanar_twist(seed, false, 300).contacts;
     const CoplanarRun g = coplanar_twist(seed, true, 300);
     guarded += g.contacts;
@@ -107,7 +110,9 @@ TEST_CASE("step guard: coplanar parallel chains twisted by pair tracking never p
     CHECK(g.not_solved == 0);
   }
   CAPTURE(unguarded, guarded, min_guarded);
-  CHECK(unguarded > 0);  // the situation is real: without the guard the chains cross
+  // the situation is real: without the guard the chains cross (9 contacts in the 40 runs; a
+  // shortened run may have none)
+  if (runs >= 40) CHECK(unguarded > 0);
   CHECK(guarded == 0);
   // the swept motion keeps r_a + r_b + clearance * margin = 0.005 (default margin 0.01)
   CHECK(min_guarded >= 0.005 * (1 - 1e-4));
