@@ -14,6 +14,7 @@
 // long double.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include <chrono>
@@ -378,6 +379,72 @@ class TopologyStep {
       model_.lower_limits(i) = static_cast<Scalar>(lo(i));
       model_.upper_limits(i) = static_cast<Scalar>(hi(i));
     }
+  }
+
+  /// The metric W of the regulariser 1/2 dq' W dq of eq. (9) (default: the identity). W is
+  /// either a vector of nq positive finite entries (W = diag(W); the QP keeps its structured
+  /// H = diag(W) + G'G) or a dense nq x nq symmetric positive definite matrix (H = W + G'G,
+  /// formed densely; symmetric to 16 eps max|W_ij|, stored as (W + W')/2). A larger W_kk makes
+  /// coordinate k costlier to move (e.g. metres against radians). Any other W (wrong shape,
+  /// non-finite, a non-positive diagonal, not symmetric, not positive definite) is a programming
+  /// error: TOPOCOORDS_ENSURE, and the metric is left as it was. Returns whether W was taken.
+  /// set_metric(Vector::Ones(nq)) restores the default bit for bit.
+  template <class DW>
+  bool set_metric(const Eigen::MatrixBase<DW>& W) {
+    const Index nq = model_.nq;
+    const bool diagonal = W.cols() == 1 && W.rows() == nq;
+    const bool dense = !diagonal && W.rows() == nq && W.cols() == nq;
+    bool ok = (diagonal || dense) && W.derived().template cast<Scalar>().allFinite();
+    TOPOCOORDS_ENSURE(ok, "set_metric: W must be finite, nq entries or nq x nq");
+    if (!ok) return false;
+    if (diagonal) {
+      Vector d = W.derived().template cast<Scalar>();
+      ok = (d.array() > Scalar(0)).all();
+      TOPOCOORDS_ENSURE(ok, "set_metric: a diagonal metric needs every entry > 0");
+      if (!ok) return false;
+      model_.metric_diagonal = std::move(d);
+      model_.metric_dense.resize(0, 0);
+    } else {
+      Matrix M = W.derived().template cast<Scalar>();
+      const Scalar tol = Scalar(16) * std::numeric_limits<Scalar>::epsilon() * M.cwiseAbs().maxCoeff();
+      ok = (M - M.transpose()).cwiseAbs().maxCoeff() <= tol;
+      TOPOCOORDS_ENSURE(ok, "set_metric: a dense metric must be symmetric");
+      if (!ok) return false;
+      Matrix S = Scalar(0.5) * (M + M.transpose());
+      const Eigen::LLT<Matrix> llt(S);
+      ok = llt.info() == Eigen::Success && (S.diagonal().array() > Scalar(0)).all();
+      TOPOCOORDS_ENSURE(ok, "set_metric: a dense metric must be positive definite");
+      if (!ok) return false;
+      model_.metric_dense = std::move(S);
+      model_.metric_diagonal.resize(0);
+    }
+    warm_ok_ = false;
+    return true;
+  }
+
+  /// Per-coordinate step limits lo <= dq <= hi (nq each; lo_k <= 0 <= hi_k, entries may be
+  /// -inf / +inf, lo_k = hi_k = 0 freezes coordinate k): the trust region as a box, intersected
+  /// with settings().max_step and the joint limits (the tightest bound wins; dq = 0 stays
+  /// feasible). Default: none; set_step_limits(-inf, +inf) restores it bit for bit. Wrong sizes,
+  /// NaN or lo_k > 0 / hi_k < 0 are a programming error: TOPOCOORDS_ENSURE, the limits are left
+  /// as they were. Returns whether they were taken.
+  template <class DL, class DU>
+  bool set_step_limits(const Eigen::MatrixBase<DL>& lo, const Eigen::MatrixBase<DU>& hi) {
+    const Index nq = model_.nq;
+    bool ok = lo.size() == nq && hi.size() == nq;
+    TOPOCOORDS_ENSURE(ok, "set_step_limits: lo and hi must have nq entries");
+    if (!ok) return false;
+    Vector l(nq), u(nq);
+    for (Index i = 0; i < nq; ++i) {
+      l(i) = static_cast<Scalar>(lo(i));
+      u(i) = static_cast<Scalar>(hi(i));
+      ok = ok && l(i) <= Scalar(0) && u(i) >= Scalar(0);  // false for NaN as well
+    }
+    TOPOCOORDS_ENSURE(ok, "set_step_limits: needs lo <= 0 <= hi, no NaN");
+    if (!ok) return false;
+    model_.step_lower = std::move(l);
+    model_.step_upper = std::move(u);
+    return true;
   }
 
   // ------------------------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 // topocoords/detail/step_qp.hpp — the state behind TopologyStep (step.hpp) and eq. (9) written
 // as a QP: the chains, pairs and task rows of one frame (StepModel), the writhe matrices and
-// their compact Jacobians (evaluate_pair), the assembly of H = I + G'G, g = G'e and the rows of
-// eq. (9)-(11) (StepQpAssembly), the linear predictions T + J_T dq and the report. Not part of
-// the public API; docs/step.md has the formulation.
+// their compact Jacobians (evaluate_pair), the assembly of H = W + G'G (W the metric), g = G'e
+// and the rows of eq. (9)-(11) (StepQpAssembly), the linear predictions T + J_T dq and the
+// report. Not part of the public API; docs/step.md has the formulation.
 //
 // Compact Jacobians: a chain's point Jacobian covers only its own coordinates (`columns`); a
 // pair's dT_dq covers a's columns then b's. Full-width rows (nq columns) are written only where
@@ -177,6 +177,9 @@ struct StepModel {
   std::vector<WritheBound<Scalar>> writhe_bounds;
   std::vector<InequalityRows<Scalar>> inequality_tasks;
   Vector<Scalar> lower_limits, upper_limits;  // empty: no joint limits
+  Vector<Scalar> step_lower, step_upper;      // empty: no per-coordinate step limits
+  Vector<Scalar> metric_diagonal;             // nq: W = diag(.) (empty: the identity)
+  Matrix<Scalar> metric_dense;                // nq x nq SPD W (empty: diagonal or identity)
 
   Index tracking_rows = 0, penetration_rows = 0, hard_rows = 0, soft_rows = 0, bound_rows = 0;
   Index guard_rows = 0;                                       // capacity: n1 n2 per guarded pair
@@ -385,7 +388,8 @@ struct RowLayout {
 };
 
 /// Writes the QP of one frame over x = [dq (nq); sigma (slacks of the soft inequality rows)]:
-/// H = diag(1, .., 1, w_sigma) + G'G (DiagonalPlusGram, J = G), g = G'e, the hard kinematic
+/// H = diag(W, w_sigma) + G'G (DiagonalPlusGram, J = G; W the metric, default the identity; a
+/// dense metric W gives a Dense H = blockdiag(W, w_sigma) + G'G), g = G'e, the hard kinematic
 /// rows as A x = b, the penetration rows, writhe bounds, guard rows and inequality rows as
 /// l <= C x <= u, joint limits and the trust region as bounds on dq. relaxed: hard kinematic and
 /// hard inequality rows become soft (weight fallback_kinematic_weight) and guard rows never ask
@@ -417,9 +421,14 @@ class StepQpAssembly {
     layout_.inequality = layout_.guard + model.guard_rows;
     layout_.end = layout_.inequality + model.hard_inequality_rows + model.soft_inequality_rows;
     const Index crows = layout_.end;
-    p.hessian_form = QpHessianForm::DiagonalPlusGram;
+    const bool dense_metric = model.metric_dense.rows() == nq && nq > 0;
+    p.hessian_form = dense_metric ? QpHessianForm::Dense : QpHessianForm::DiagonalPlusGram;
     p.d.resize(n);
-    p.d.head(nq).setOnes();
+    if (model.metric_diagonal.size() == nq) {
+      p.d.head(nq) = model.metric_diagonal;
+    } else {
+      p.d.head(nq).setOnes();
+    }
     p.J.resize(gram, n);
     residual_.resize(gram);
     p.g.resize(n);
@@ -491,9 +500,19 @@ class StepQpAssembly {
         gram_row += k.m;
       }
     }
-    // g = G' e (H = I + G'G, the 1/2-scaled objective of eq. (9) with delta eliminated).
+    // g = G' e (H = W + G'G, the 1/2-scaled objective of eq. (9) with delta eliminated).
     p.g.noalias() = p.J.transpose() * residual_;
     p.g += push_gradient_;
+    if (dense_metric) {
+      // H = blockdiag(W, diag(slack weights)) + G'G, formed densely (a dense W has no
+      // diagonal-plus-Gram form)
+      p.H.resize(n, n);
+      p.H.setZero();
+      p.H.template selfadjointView<Eigen::Lower>().rankUpdate(p.J.transpose());
+      p.H.template triangularView<Eigen::StrictlyUpper>() = p.H.transpose();
+      p.H.topLeftCorner(nq, nq) += model.metric_dense;
+      for (Index i = nq; i < n; ++i) p.H(i, i) += p.d(i);
+    }
     add_bounds(model, settings, q, p);
     live_rows_ = model.penetration_rows + model.bound_rows - dropped_rows_;
   }
@@ -635,15 +654,20 @@ class StepQpAssembly {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
   }
 
-  /// Joint limits and the trust region on dq; a coordinate outside its limits may not move
-  /// further out. Slacks are free.
+  /// Joint limits, the trust region and the step limits on dq (the tightest of the three); a
+  /// coordinate outside its limits may not move further out. Slacks are free.
   static void add_bounds(const StepModel<Scalar>& model, const StepSettings<Scalar>& settings,
                          const Eigen::Ref<const Vector<Scalar>>& q, QpProblem<Scalar>& p) {
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Index nq = model.nq;
     const bool limits = model.lower_limits.size() == nq && model.upper_limits.size() == nq;
+    const bool step_limits = model.step_lower.size() == nq && model.step_upper.size() == nq;
     for (Index i = 0; i < nq; ++i) {
       Scalar lo = -settings.max_step, hi = settings.max_step;
+      if (step_limits) {  // lo_i <= 0 <= hi_i (set_step_limits): the tighter box wins
+        lo = std::max(lo, model.step_lower(i));
+        hi = std::min(hi, model.step_upper(i));
+      }
       if (limits) {
         lo = std::max(lo, model.lower_limits(i) - q(i));
         hi = std::min(hi, model.upper_limits(i) - q(i));
