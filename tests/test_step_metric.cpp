@@ -380,4 +380,9 @@ TEST_CASE("step metric and limits: bad input is a precondition failure that chan
   CHECK(ls.step.problem().ub.head(nq) == hi);
   // the semidefinite and asymmetric metrics were refused, a symmetric positive definite one is taken
   CHECK(ls.step.set_metric(spd));
+  // a step over no coordinates takes the empty metric and limits
+  TopologyStep<double> empty(0);
+  CHECK(empty.set_metric(Eigen::VectorXd()));
+  CHECK(empty.set_metric(Eigen::MatrixXd()));
+  CHECK(empty.set_step_limits(Eigen::VectorXd(), Eigen::VectorXd()));
 }

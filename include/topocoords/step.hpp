@@ -392,8 +392,8 @@ class TopologyStep {
   template <class DW>
   bool set_metric(const Eigen::MatrixBase<DW>& W) {
     const Index nq = model_.nq;
-    const bool diagonal = W.cols() == 1 && W.rows() == nq;
-    const bool dense = !diagonal && W.rows() == nq && W.cols() == nq;
+    const bool diagonal = W.rows() == nq && (W.cols() == 1 || (nq == 0 && W.cols() == 0));
+    const bool dense = !diagonal && W.rows() == nq && W.cols() == nq;  // nq > 0 here
     bool ok = (diagonal || dense) && W.derived().template cast<Scalar>().allFinite();
     TOPOCOORDS_ENSURE(ok, "set_metric: W must be finite, nq entries or nq x nq");
     if (!ok) return false;
