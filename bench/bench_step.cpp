@@ -15,7 +15,9 @@
 // Every scene runs as the step's defaults have it — the distance guard on every named pair and
 // each step certified on the linear prediction — and, as the baseline in the same binary,
 // `_unguarded` (guard and certification off: the step before the contact-safety issue);
-// human42_fk_certified certifies on the real forward kinematics (solve(q, points_at)).
+// human42_fk_certified certifies on the real forward kinematics (solve(q, points_at));
+// human42_metric adds a diagonal metric and per-coordinate step limits (set_metric,
+// set_step_limits) against human42 in the same run.
 // Baseline in the same run: FK_only (forward kinematics and the point / foot Jacobians alone).
 // Counters (per frame, averaged): writhe_us (writhe matrices, gradients, chain rule, the guard's
 // distances), qp_us (the solver, every solve of the frame), assemble_us, qp_iters, guard_rows,
@@ -347,6 +349,16 @@ void BM_Step_human42_cold(benchmark::State& state) {
   s.step.settings().warm_start = false;
   run(state, std::move(s));
 }
+/// human42 with a diagonal metric (coordinate k weighted 1 + k / nq: the structured
+/// H = diag(W) + G'G path) and per-coordinate step limits (-0.04, 0.05) inside max_step.
+void BM_Step_human42_metric(benchmark::State& state) {
+  Scene s = human42();
+  const Eigen::Index nq = s.tree.num_coordinates();
+  const VecX w = VecX::LinSpaced(nq, 1.0, 2.0 - 1.0 / static_cast<double>(nq));
+  s.step.set_metric(w);
+  s.step.set_step_limits(VecX::Constant(nq, -0.04), VecX::Constant(nq, 0.05));
+  run(state, std::move(s));
+}
 void BM_Step_octopus288(benchmark::State& state) { run(state, octopus288(true)); }
 void BM_Step_octopus288_all_pairs(benchmark::State& state) { run(state, octopus288(false)); }
 void BM_Step_through_rings(benchmark::State& state) { run(state, through_rings()); }
@@ -361,6 +373,7 @@ BENCHMARK(BM_Step_human42_fk_certified)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_two_humans)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_two_humans_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_human42_cold)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_human42_metric)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
