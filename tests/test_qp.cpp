@@ -66,6 +66,7 @@ void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); 
 #include <vector>
 
 #include "oracles/qp_brute_force.hpp"
+#include "support/qp_problems.hpp"
 #include "topocoords/qp.hpp"
 
 using topocoords::DualActiveSetSolver;

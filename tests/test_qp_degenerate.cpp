@@ -12,6 +12,7 @@
 #include <Eigen/QR>
 
 #include "oracles/qp_brute_force.hpp"
+#include "support/qp_problems.hpp"
 #include "topocoords/qp.hpp"
 
 using topocoords::DualActiveSetSolver;
@@ -23,38 +24,17 @@ using topocoords::QpSettings;
 using topocoords::QpSide;
 using topocoords::QpStart;
 using topocoords::QpStatus;
+using topocoords_test::add_row;
 using topocoords_test::BruteForceQpSolver;
+using topocoords_test::identity_problem;
 using topocoords_test::RandomQpShape;
 using topocoords_test::random_qp;
 using topocoords_test::relative_kkt;
+using topocoords_test::row;
 
 namespace {
 const double kInf = std::numeric_limits<double>::infinity();
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-QpProblem<double> identity_problem(Eigen::Index n, double g = 0) {
-  QpProblem<double> p;
-  p.H = Eigen::MatrixXd::Identity(n, n);
-  p.g = Eigen::VectorXd::Constant(n, g);
-  return p;
-}
-
-void add_row(QpProblem<double>& p, const Eigen::RowVectorXd& c, double lo, double hi) {
-  const Eigen::Index m = p.C.rows();
-  p.C.conservativeResize(m + 1, c.size());
-  p.C.row(m) = c;
-  p.l.conservativeResize(m + 1);
-  p.u.conservativeResize(m + 1);
-  p.l(m) = lo;
-  p.u(m) = hi;
-}
-
-Eigen::RowVectorXd row(std::initializer_list<double> v) {
-  Eigen::RowVectorXd r(static_cast<Eigen::Index>(v.size()));
-  Eigen::Index i = 0;
-  for (double x : v) r(i++) = x;
-  return r;
-}
 
 // Solves with the built-in solver, checks that nothing but a status came out, and (for tiny
 // problems) that the brute force agrees on the status.
@@ -70,81 +50,12 @@ QpResult<double> solve_checked(const QpProblem<double>& p, const QpSettings<doub
 
 TEST_CASE("qp: infeasible problems of several kinds", "[qp][infeasible]") {
   BruteForceQpSolver<double> brute;
-  std::vector<QpProblem<double>> cases;
-  {  // l > u on a row
-    auto p = identity_problem(2);
-    add_row(p, row({1, 1}), 1, 0);
-    cases.push_back(p);
-  }
-  {  // lb > ub on a bound
-    auto p = identity_problem(2);
-    p.lb = Eigen::Vector2d(0, 1);
-    p.ub = Eigen::Vector2d(1, 0.5);
-    cases.push_back(p);
-  }
-  {  // l = +inf, u = -inf
-    auto p = identity_problem(2);
-    add_row(p, row({1, 0}), kInf, kInf);
-    cases.push_back(p);
-    auto q = identity_problem(2);
-    add_row(q, row({1, 0}), -kInf, -kInf);
-    cases.push_back(q);
-  }
-  {  // two contradictory parallel rows
-    auto p = identity_problem(2);
-    add_row(p, row({1, 1}), 1, kInf);
-    add_row(p, row({-2, -2}), 0, kInf);  // x1 + x2 <= 0
-    cases.push_back(p);
-  }
-  {  // inconsistent (linearly dependent) equalities
-    auto p = identity_problem(2);
-    p.A = (Eigen::MatrixXd(2, 2) << 1, 1, 2, 2).finished();
-    p.b = Eigen::Vector2d(1, 3);
-    cases.push_back(p);
-  }
-  {  // an equality outside the box
-    auto p = identity_problem(2);
-    p.A = (Eigen::MatrixXd(1, 2) << 1, 1).finished();
-    p.b = Eigen::VectorXd::Constant(1, 5);
-    p.lb = Eigen::Vector2d::Zero();
-    p.ub = Eigen::Vector2d::Ones();
-    cases.push_back(p);
-  }
-  {  // box plus a row beyond its corner
-    auto p = identity_problem(3, -1);
-    p.lb = Eigen::Vector3d::Zero();
-    p.ub = Eigen::Vector3d::Ones();
-    add_row(p, row({1, 1, 1}), 3.5, kInf);
-    cases.push_back(p);
-  }
-  {  // three half-planes with empty intersection (no two of them parallel)
-    auto p = identity_problem(2, 0.3);
-    add_row(p, row({1, 0}), 1, kInf);
-    add_row(p, row({0, 1}), 1, kInf);
-    add_row(p, row({1, 1}), -kInf, 1.5);
-    cases.push_back(p);
-  }
-  {  // a zero row that cannot hold
-    auto p = identity_problem(2);
-    add_row(p, row({0, 0}), 1, 2);
-    cases.push_back(p);
-    auto q = identity_problem(2);
-    q.A = Eigen::MatrixXd::Zero(1, 2);
-    q.b = Eigen::VectorXd::Constant(1, 1e-3);
-    cases.push_back(q);
-  }
-  {  // rows written as l = u that contradict each other
-    auto p = identity_problem(3);
-    add_row(p, row({1, 2, 3}), 1, 1);
-    add_row(p, row({2, 4, 6}), 3, 3);
-    cases.push_back(p);
-  }
-  for (std::size_t k = 0; k < cases.size(); ++k) {
-    CAPTURE(k);
-    const auto r = solve_checked(cases[k]);
+  for (const auto& c : topocoords_test::infeasible_qp_cases()) {
+    CAPTURE(c.name);
+    const auto r = solve_checked(c.problem);
     CHECK(r.status == QpStatus::Infeasible);
-    CHECK(brute.solve(cases[k], QpSettings<double>()).status == QpStatus::Infeasible);
-    CHECK(r.x.size() == cases[k].g.size());
+    CHECK(brute.solve(c.problem, QpSettings<double>()).status == QpStatus::Infeasible);
+    CHECK(r.x.size() == c.problem.g.size());
   }
 
   // Random infeasible problems: a feasible random problem plus a row contradicting one of its
@@ -159,13 +70,10 @@ TEST_CASE("qp: infeasible problems of several kinds", "[qp][infeasible]") {
     shape.me = static_cast<int>(rng() % 3);
     shape.bounds = trial % 2 == 0;
     auto p = random_qp<double>(rng, shape);
-    Eigen::Index k = 0;
-    while (k < p.C.rows() && !(std::isfinite(p.l(k)) && std::isfinite(p.u(k)))) ++k;
-    if (k == p.C.rows()) continue;
-    // -c x >= -(l - 0.1), i.e. c x <= l - 0.1 < l: a combination of other rows would do too
-    add_row(p, -2.0 * p.C.row(k), -2.0 * (p.l(k) - 0.1), kInf);
+    // c x <= l - 0.1 < l for a two-sided row: a combination of other rows would do too
+    if (!topocoords_test::add_contradiction(p)) continue;
     const auto r = solver.solve(p);
-    CAPTURE(trial, k);
+    CAPTURE(trial);
     CHECK(r.status == QpStatus::Infeasible);
     ++checked;
   }
@@ -273,92 +181,18 @@ TEST_CASE("qp: degenerate constraints (duplicates, l = u, dependent rows, degene
 }
 
 TEST_CASE("qp: malformed input returns a status", "[qp][bad-input]") {
-  std::mt19937_64 rng(17);
-  RandomQpShape shape;
-  shape.n = 6;
-  shape.me = 2;
-  shape.mi = 8;
-  shape.bounds = true;
-  const auto good = random_qp<double>(rng, shape);
-  REQUIRE(solve_checked(good).status == QpStatus::Solved);
-  QpProblem<double> structured = good;
-  structured.hessian_form = QpHessianForm::DiagonalPlusGram;
-  structured.d = Eigen::VectorXd::Ones(6);
-  structured.J = Eigen::MatrixXd::Ones(1, 6);
-  REQUIRE(solve_checked(structured).status == QpStatus::Solved);
-
-  auto expect = [&](const QpProblem<double>& p, QpStatus status, const char* what) {
-    CAPTURE(what);
+  // tests/support/qp_problems.hpp: every documented outcome of the "bad input" list
+  for (const auto& c : topocoords_test::malformed_qp_cases()) {
+    CAPTURE(c.name);
     QpResult<double> r;
-    REQUIRE_NOTHROW(r = topocoords::solve_qp(p));
-    CHECK(r.status == status);
-    if (status == QpStatus::InvalidInput || status == QpStatus::NumericalFailure) {
-      CHECK(r.x.size() == p.g.size());
+    REQUIRE_NOTHROW(r = topocoords::solve_qp(c.problem, c.settings));
+    CHECK(r.status == c.expected);
+    if (c.expected == QpStatus::Solved) CHECK(relative_kkt(c.problem, r).worst() <= 1e-9);
+    if (c.expected == QpStatus::InvalidInput || c.expected == QpStatus::NumericalFailure) {
+      CHECK(r.x.size() == c.problem.g.size());
       CHECK(r.x.array().isNaN().all());
       CHECK(r.active_set.empty());
     }
-  };
-  // size mismatches
-  { auto p = good; p.H.conservativeResize(5, 6); expect(p, QpStatus::InvalidInput, "H rows"); }
-  { auto p = good; p.H.conservativeResize(6, 7); expect(p, QpStatus::InvalidInput, "H cols"); }
-  { auto p = good; p.g.conservativeResize(5); expect(p, QpStatus::InvalidInput, "g"); }
-  { auto p = good; p.A.conservativeResize(2, 5); expect(p, QpStatus::InvalidInput, "A cols"); }
-  { auto p = good; p.b.conservativeResize(3); expect(p, QpStatus::InvalidInput, "b"); }
-  { auto p = good; p.C.conservativeResize(8, 7); expect(p, QpStatus::InvalidInput, "C cols"); }
-  { auto p = good; p.l.conservativeResize(7); expect(p, QpStatus::InvalidInput, "l"); }
-  { auto p = good; p.u.conservativeResize(9); expect(p, QpStatus::InvalidInput, "u"); }
-  { auto p = good; p.lb.conservativeResize(5); expect(p, QpStatus::InvalidInput, "lb"); }
-  { auto p = good; p.ub.conservativeResize(7); expect(p, QpStatus::InvalidInput, "ub"); }
-  { auto p = good; p.A.resize(0, 3); p.b.resize(0); expect(p, QpStatus::InvalidInput, "A 0 x 3"); }
-  { auto p = structured; p.d.conservativeResize(5); expect(p, QpStatus::InvalidInput, "d"); }
-  { auto p = structured; p.J.conservativeResize(1, 5); expect(p, QpStatus::InvalidInput, "J cols"); }
-  // empty A / C given as 0 x 0 or 0 x n are fine
-  { auto p = good; p.A.resize(0, 0); p.b.resize(0); p.C.resize(0, 6); p.l.resize(0); p.u.resize(0);
-    expect(p, QpStatus::Solved, "no rows"); }
-  // non-finite numbers
-  const double bad_values[] = {kNaN, kInf, -kInf};
-  for (double v : bad_values) {
-    CAPTURE(v);
-    { auto p = good; p.H(2, 3) = p.H(3, 2) = v; expect(p, QpStatus::InvalidInput, "H"); }
-    { auto p = good; p.g(1) = v; expect(p, QpStatus::InvalidInput, "g"); }
-    { auto p = good; p.A(1, 4) = v; expect(p, QpStatus::InvalidInput, "A"); }
-    { auto p = good; p.b(0) = v; expect(p, QpStatus::InvalidInput, "b"); }
-    { auto p = good; p.C(7, 0) = v; expect(p, QpStatus::InvalidInput, "C"); }
-    { auto p = structured; p.d(0) = v; expect(p, QpStatus::InvalidInput, "d"); }
-    { auto p = structured; p.J(0, 5) = v; expect(p, QpStatus::InvalidInput, "J"); }
-  }
-  { auto p = good; p.l(3) = kNaN; expect(p, QpStatus::InvalidInput, "l NaN"); }
-  { auto p = good; p.u(3) = kNaN; expect(p, QpStatus::InvalidInput, "u NaN"); }
-  { auto p = good; p.lb(0) = kNaN; expect(p, QpStatus::InvalidInput, "lb NaN"); }
-  { auto p = good; p.ub(5) = kNaN; expect(p, QpStatus::InvalidInput, "ub NaN"); }
-  // inconsistent bounds are Infeasible (documented), not InvalidInput
-  { auto p = good; p.l(2) = p.u(2) + 1; expect(p, QpStatus::Infeasible, "l > u"); }
-  { auto p = good; p.lb(2) = p.ub(2) + 1e-9; expect(p, QpStatus::Infeasible, "lb > ub"); }
-  // a Hessian that is not positive definite, or not symmetric
-  { auto p = good; p.H(0, 0) = -1; expect(p, QpStatus::NumericalFailure, "H indefinite"); }
-  { auto p = good; p.H.setZero(); expect(p, QpStatus::NumericalFailure, "H zero"); }
-  { auto p = good; const Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(6, 1, 2); p.H = v * v.transpose();
-    expect(p, QpStatus::NumericalFailure, "H rank one"); }
-  { auto p = good; p.H = -Eigen::MatrixXd::Identity(6, 6); expect(p, QpStatus::NumericalFailure, "H negative"); }
-  { auto p = good; p.H(0, 1) += 1e-3; expect(p, QpStatus::InvalidInput, "H not symmetric"); }
-  { auto p = structured; p.d(3) = 0; expect(p, QpStatus::InvalidInput, "d zero"); }
-  { auto p = structured; p.d(3) = -1; expect(p, QpStatus::InvalidInput, "d negative"); }
-  // settings out of range
-  { QpSettings<double> s; s.feasibility_tolerance = kNaN;
-    CHECK(topocoords::solve_qp(good, s).status == QpStatus::InvalidInput); }
-  { QpSettings<double> s; s.dependency_tolerance = -1;
-    CHECK(topocoords::solve_qp(good, s).status == QpStatus::InvalidInput); }
-  // n = 0 is a valid, trivial problem
-  {
-    QpProblem<double> p;
-    const auto r = topocoords::solve_qp(p);
-    CHECK(r.status == QpStatus::Solved);
-    CHECK(r.x.size() == 0);
-    QpProblem<double> q;
-    q.C.resize(1, 0);
-    q.l = Eigen::VectorXd::Constant(1, 1);
-    q.u = Eigen::VectorXd::Constant(1, 2);
-    CHECK(topocoords::solve_qp(q).status == QpStatus::Infeasible);  // 0 in [1, 2] fails
   }
 }
 

@@ -23,7 +23,6 @@
 #include <cmath>
 #include <cstddef>
 #include <limits>
-#include <random>
 #include <vector>
 
 #include "topocoords/qp.hpp"
@@ -189,114 +188,5 @@ class BruteForceQpSolver {
     }
   }
 };
-
-// ---------------------------------------------------------------------------------------------
-// Random test problems and relative KKT measures, shared by test_qp.cpp and test_qp_degenerate.cpp.
-
-struct RandomQpShape {
-  int n = 10;
-  int me = 0;             // equality rows of A
-  int mi = 10;            // rows of C
-  double cond = 1e2;      // condition number of H
-  bool bounds = false;    // simple bounds lb <= x <= ub around the feasible point
-  double spread = 3.0;    // how far the unconstrained minimiser lies from the feasible point
-};
-
-/// A strictly convex QP feasible by construction: H = Q diag(cond^(i/(n-1))) Q', rows through a
-/// feasible point x_f with random slack, a mix of two-sided, lower-only and upper-only rows,
-/// and g = -H x_t with x_t = x_f + spread * N(0, 1) so that a part of the rows is active.
-template <class Scalar>
-topocoords::QpProblem<Scalar> random_qp(std::mt19937_64& rng, const RandomQpShape& shape) {
-  using Index = Eigen::Index;
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const Index n = shape.n;
-  Eigen::MatrixXd G(n, n);
-  for (Index j = 0; j < n; ++j)
-    for (Index i = 0; i < n; ++i) G(i, j) = gauss(rng);
-  const Eigen::MatrixXd Qm = Eigen::HouseholderQR<Eigen::MatrixXd>(G).householderQ();
-  Eigen::VectorXd lambda(n);
-  for (Index i = 0; i < n; ++i)
-    lambda(i) = n == 1 ? 1.0 : std::pow(shape.cond, static_cast<double>(i) / static_cast<double>(n - 1));
-  Eigen::MatrixXd H = Qm * lambda.asDiagonal() * Qm.transpose();
-  H = (0.5 * (H + H.transpose())).eval();
-  Eigen::VectorXd xf(n), xt(n);
-  for (Index i = 0; i < n; ++i) {
-    xf(i) = gauss(rng);
-    xt(i) = xf(i) + shape.spread * gauss(rng);
-  }
-  topocoords::QpProblem<Scalar> p;
-  p.H = H.cast<Scalar>();
-  p.g = (-(H * xt)).cast<Scalar>();
-  p.A.resize(shape.me, n);
-  p.b.resize(shape.me);
-  for (Index i = 0; i < shape.me; ++i) {
-    for (Index j = 0; j < n; ++j) p.A(i, j) = static_cast<Scalar>(gauss(rng));
-    p.b(i) = p.A.row(i).dot(xf.cast<Scalar>());
-  }
-  const Scalar inf = std::numeric_limits<Scalar>::infinity();
-  p.C.resize(shape.mi, n);
-  p.l.resize(shape.mi);
-  p.u.resize(shape.mi);
-  for (Index i = 0; i < shape.mi; ++i) {
-    for (Index j = 0; j < n; ++j) p.C(i, j) = static_cast<Scalar>(gauss(rng));
-    const Scalar v = p.C.row(i).dot(xf.cast<Scalar>());
-    p.l(i) = v - static_cast<Scalar>(unit(rng));
-    p.u(i) = v + static_cast<Scalar>(unit(rng));
-    const double kind = unit(rng);
-    if (kind < 0.2) p.l(i) = -inf;
-    else if (kind < 0.4) p.u(i) = inf;
-  }
-  if (shape.bounds) {
-    p.lb.resize(n);
-    p.ub.resize(n);
-    for (Index i = 0; i < n; ++i) {
-      p.lb(i) = static_cast<Scalar>(xf(i) - 0.1 - unit(rng));
-      p.ub(i) = static_cast<Scalar>(xf(i) + 0.1 + unit(rng));
-    }
-  }
-  return p;
-}
-
-/// Relative KKT measures of a Solved result:
-///   stationarity     |Hx + g + A'y + C'z + z_b| / max(|Hx|, |g|, |A'y|, |C'z|, |z_b|, 1)
-///   primal           max over rows of violation / (1 + |bound| + |c| |x|)
-///   dual, complementarity   the absolute residuals of qp_kkt_residuals divided by
-///                    (1 + max |multiplier|) (1 + max |c| |x|)
-template <class Scalar>
-struct RelativeKkt {
-  double stationarity = 0, primal = 0, dual = 0, complementarity = 0;
-  double worst() const { return std::max(std::max(stationarity, primal), std::max(dual, complementarity)); }
-};
-
-template <class Scalar>
-RelativeKkt<Scalar> relative_kkt(const topocoords::QpProblem<Scalar>& p, const topocoords::QpResult<Scalar>& r) {
-  using Index = Eigen::Index;
-  const auto k = topocoords::qp_kkt_residuals(p, r);
-  RelativeKkt<Scalar> out;
-  out.stationarity = static_cast<double>(k.stationarity / k.scale);
-  const double xn = static_cast<double>(r.x.norm());
-  double row_scale = 1 + xn;
-  for (Index i = 0; i < p.A.rows(); ++i) row_scale = std::max(row_scale, 1 + static_cast<double>(p.A.row(i).norm()) * xn);
-  for (Index i = 0; i < p.C.rows(); ++i) {
-    if (std::isinf(static_cast<double>(p.l(i))) && std::isinf(static_cast<double>(p.u(i))) && p.l(i) < 0 && p.u(i) > 0)
-      continue;  // a free row is not data
-    row_scale = std::max(row_scale, 1 + static_cast<double>(p.C.row(i).norm()) * xn);
-  }
-  double bound_scale = 1;
-  for (Index i = 0; i < p.b.size(); ++i) bound_scale = std::max(bound_scale, 1 + std::abs(static_cast<double>(p.b(i))));
-  for (Index i = 0; i < p.l.size(); ++i) {
-    if (std::isfinite(static_cast<double>(p.l(i)))) bound_scale = std::max(bound_scale, 1 + std::abs(static_cast<double>(p.l(i))));
-    if (std::isfinite(static_cast<double>(p.u(i)))) bound_scale = std::max(bound_scale, 1 + std::abs(static_cast<double>(p.u(i))));
-  }
-  double mult = 0;
-  if (r.y.size()) mult = std::max(mult, static_cast<double>(r.y.template lpNorm<Eigen::Infinity>()));
-  if (r.z.size()) mult = std::max(mult, static_cast<double>(r.z.template lpNorm<Eigen::Infinity>()));
-  if (r.z_bounds.size()) mult = std::max(mult, static_cast<double>(r.z_bounds.template lpNorm<Eigen::Infinity>()));
-  out.primal = static_cast<double>(k.primal) / std::max(row_scale, bound_scale);
-  out.dual = static_cast<double>(k.dual) / (1 + mult);
-  out.complementarity = static_cast<double>(k.complementarity) / ((1 + mult) * std::max(row_scale, bound_scale));
-  return out;
-}
 
 }  // namespace topocoords_test
