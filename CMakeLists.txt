@@ -27,6 +27,11 @@ option(TOPOCOORDS_BUILD_EXAMPLES "Build the examples" ${_tc_top_level})
 option(TOPOCOORDS_INSTALL "Generate the install target" ${_tc_top_level})
 option(TOPOCOORDS_WARNINGS_AS_ERRORS "Treat warnings as errors in the project's own targets" OFF)
 option(TOPOCOORDS_BUILD_FUZZERS "Build the libFuzzer targets (clang only)" OFF)
+# Adapters of third-party QP solvers (include/topocoords/qp/<solver>.hpp): AUTO builds the target
+# topocoords::<solver> (and its tests and benchmarks) when the package is found, ON requires it,
+# OFF skips it. Nothing is ever downloaded.
+set(TOPOCOORDS_WITH_IPOPT AUTO CACHE STRING "Ipopt QP adapter, topocoords::ipopt (AUTO, ON, OFF)")
+set_property(CACHE TOPOCOORDS_WITH_IPOPT PROPERTY STRINGS AUTO ON OFF)
 
 include(GNUInstallDirs)
 
@@ -41,6 +46,35 @@ target_include_directories(topocoords INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(topocoords INTERFACE Eigen3::Eigen)
+
+# topocoords::ipopt: the adapter's INTERFACE target, linking Ipopt as found by pkg-config (Debian:
+# coinor-libipopt-dev ships ipopt.pc). Its include directories come from an IMPORTED target, so
+# they are SYSTEM includes and Ipopt's own warnings never fail a -Werror build.
+if(TOPOCOORDS_WITH_IPOPT STREQUAL "AUTO")
+  set(_tc_ipopt_mode AUTO)
+elseif(TOPOCOORDS_WITH_IPOPT)
+  set(_tc_ipopt_mode REQUIRED)
+else()
+  set(_tc_ipopt_mode OFF)
+endif()
+if(NOT _tc_ipopt_mode STREQUAL "OFF")
+  find_package(PkgConfig QUIET)
+  if(PkgConfig_FOUND)
+    pkg_check_modules(TOPOCOORDS_IPOPT QUIET IMPORTED_TARGET ipopt)
+  endif()
+  if(TOPOCOORDS_IPOPT_FOUND)
+    add_library(topocoords_ipopt INTERFACE)
+    add_library(topocoords::ipopt ALIAS topocoords_ipopt)
+    set_target_properties(topocoords_ipopt PROPERTIES EXPORT_NAME ipopt)
+    target_link_libraries(topocoords_ipopt INTERFACE topocoords PkgConfig::TOPOCOORDS_IPOPT)
+    message(STATUS "topocoords: Ipopt ${TOPOCOORDS_IPOPT_VERSION} found: target topocoords::ipopt")
+  elseif(_tc_ipopt_mode STREQUAL "REQUIRED")
+    message(FATAL_ERROR "TOPOCOORDS_WITH_IPOPT=${TOPOCOORDS_WITH_IPOPT} but pkg-config finds no "
+                        "ipopt (Debian: apt-get install coinor-libipopt-dev)")
+  else()
+    message(STATUS "topocoords: Ipopt not found: no topocoords::ipopt, its tests and benchmarks")
+  endif()
+endif()
 
 # Warnings for the project's own targets only (tests, benchmarks, examples); never forced on
 # users of the INTERFACE target.
@@ -76,6 +110,11 @@ if(TOPOCOORDS_INSTALL)
   install(DIRECTORY include/topocoords DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
   install(TARGETS topocoords EXPORT topocoordsTargets)
   install(EXPORT topocoordsTargets NAMESPACE topocoords:: DESTINATION "${_tc_cmake_dir}")
+  if(TARGET topocoords_ipopt)
+    # Loaded by topocoordsConfig.cmake only where pkg-config finds ipopt again.
+    install(TARGETS topocoords_ipopt EXPORT topocoordsIpoptTargets)
+    install(EXPORT topocoordsIpoptTargets NAMESPACE topocoords:: DESTINATION "${_tc_cmake_dir}")
+  endif()
   configure_package_config_file(cmake/topocoordsConfig.cmake.in
     "${CMAKE_CURRENT_BINARY_DIR}/topocoordsConfig.cmake"
     INSTALL_DESTINATION "${_tc_cmake_dir}")

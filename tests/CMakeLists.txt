@@ -22,10 +22,24 @@ unset(CMAKE_REQUIRED_LIBRARIES)
 # at -O1 under ASan than they take to run at -O0; the long numeric sweeps stay at -O1.
 set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_chain;test_gli)")
 
+# Adapter tests (test_qp_<solver>.cpp) are built only when their package was found.
+set(_tc_adapter_tests test_qp_ipopt)
+set(_tc_adapter_targets topocoords::ipopt)
+
 file(GLOB _tc_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 foreach(_src IN LISTS _tc_test_sources)
   get_filename_component(_name "${_src}" NAME_WE)
+  list(FIND _tc_adapter_tests ${_name} _tc_adapter)
+  if(_tc_adapter GREATER -1)
+    list(GET _tc_adapter_targets ${_tc_adapter} _tc_adapter_target)
+    if(NOT TARGET ${_tc_adapter_target})
+      continue()
+    endif()
+  endif()
   add_executable(${_name} "${_src}")
+  if(_tc_adapter GREATER -1)
+    target_link_libraries(${_name} PRIVATE ${_tc_adapter_target})
+  endif()
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
                                          topocoords_catch_main)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
