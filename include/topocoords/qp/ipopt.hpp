@@ -11,15 +11,15 @@
 // Mappings, costs, measured accuracy and speed: docs/qp.md, "Third-party solvers: Ipopt".
 #pragma once
 
+#include "topocoords/detail/ipopt_program.hpp"
+#include "topocoords/detail/qp_polish.hpp"
 #include "topocoords/detail/qp_validation.hpp"
 #include "topocoords/qp.hpp"
 
-#include <Eigen/Cholesky>
 #include <Eigen/QR>
 
 #include <IpIpoptApplication.hpp>
 #include <IpSolveStatistics.hpp>
-#include <IpTNLP.hpp>
 
 #include <algorithm>
 #include <climits>
@@ -69,142 +69,6 @@ struct IpoptQpInfo {
   int polish_changes = 0;     ///< active-set corrections the polish made (additions + removals)
   static constexpr int kNotCalled = INT_MIN;
 };
-
-namespace detail {
-
-// One Ipopt solve at a time in the process: Ipopt 3.11 calls MUMPS, which is not thread-safe,
-// without a lock (later Ipopt releases serialise MUMPS with a mutex of their own).
-inline std::mutex& ipopt_mutex() {
-  static std::mutex m;
-  return m;
-}
-
-// The QP as Ipopt's TNLP. Everything is precomputed by IpoptQpSolver (sparsity patterns and
-// values, bounds, start); the callbacks copy. Variables: x (n), then w = J x (k, lifted only).
-// Constraints: the kept rows of A, the kept rows of C, then J x - w = 0 (lifted only).
-class IpoptQpProgram : public Ipopt::TNLP {
- public:
-  using Number = Ipopt::Number;
-  using Idx = Ipopt::Index;
-
-  const QpProblem<double>* problem = nullptr;
-  Idx n_x = 0, n_w = 0, n_rows = 0;
-  std::vector<Idx> jac_row, jac_col, hess_row, hess_col;
-  std::vector<Number> jac_val, hess_val;
-  std::vector<Number> x_lo, x_hi, g_lo, g_hi, start;
-  // the answer
-  std::vector<Number> x, z_lo, z_hi, lambda;
-  Number objective = 0;
-  bool finalized = false;
-
-  bool get_nlp_info(Idx& n, Idx& m, Idx& nnz_jac_g, Idx& nnz_h_lag,
-                    IndexStyleEnum& index_style) override {
-    n = n_x + n_w;
-    m = n_rows;
-    nnz_jac_g = static_cast<Idx>(jac_val.size());
-    nnz_h_lag = static_cast<Idx>(hess_val.size());
-    index_style = C_STYLE;
-    return true;
-  }
-
-  bool get_bounds_info(Idx n, Number* x_l, Number* x_u, Idx m, Number* g_l,
-                       Number* g_u) override {
-    std::copy_n(x_lo.data(), n, x_l);
-    std::copy_n(x_hi.data(), n, x_u);
-    std::copy_n(g_lo.data(), m, g_l);
-    std::copy_n(g_hi.data(), m, g_u);
-    return true;
-  }
-
-  bool get_starting_point(Idx n, bool init_x, Number* x0, bool /*init_z*/, Number* /*z_L*/,
-                          Number* /*z_U*/, Idx /*m*/, bool /*init_lambda*/,
-                          Number* /*lambda*/) override {
-    if (init_x) std::copy_n(start.data(), n, x0);
-    return true;
-  }
-
-  bool eval_f(Idx /*n*/, const Number* xv, bool /*new_x*/, Number& obj_value) override {
-    obj_value = objective_at(xv, nullptr);
-    return true;
-  }
-
-  bool eval_grad_f(Idx /*n*/, const Number* xv, bool /*new_x*/, Number* grad_f) override {
-    objective_at(xv, grad_f);
-    return true;
-  }
-
-  bool eval_g(Idx /*n*/, const Number* xv, bool /*new_x*/, Idx m, Number* gv) override {
-    std::fill_n(gv, m, Number(0));
-    for (std::size_t e = 0; e < jac_val.size(); ++e)
-      gv[jac_row[e]] += jac_val[e] * xv[jac_col[e]];
-    return true;
-  }
-
-  bool eval_jac_g(Idx /*n*/, const Number* /*x*/, bool /*new_x*/, Idx /*m*/, Idx nele_jac,
-                  Idx* iRow, Idx* jCol, Number* values) override {
-    if (values == nullptr) {
-      std::copy_n(jac_row.data(), nele_jac, iRow);
-      std::copy_n(jac_col.data(), nele_jac, jCol);
-    } else {
-      std::copy_n(jac_val.data(), nele_jac, values);
-    }
-    return true;
-  }
-
-  bool eval_h(Idx /*n*/, const Number* /*x*/, bool /*new_x*/, Number obj_factor, Idx /*m*/,
-              const Number* /*lambda*/, bool /*new_lambda*/, Idx nele_hess, Idx* iRow, Idx* jCol,
-              Number* values) override {
-    if (values == nullptr) {
-      std::copy_n(hess_row.data(), nele_hess, iRow);
-      std::copy_n(hess_col.data(), nele_hess, jCol);
-    } else {
-      for (Idx e = 0; e < nele_hess; ++e) values[e] = obj_factor * hess_val[static_cast<std::size_t>(e)];
-    }
-    return true;
-  }
-
-  void finalize_solution(Ipopt::SolverReturn /*status*/, Idx n, const Number* xv,
-                         const Number* z_L, const Number* z_U, Idx m, const Number* /*g*/,
-                         const Number* lambda_v, Number obj_value, const Ipopt::IpoptData* /*ip_data*/,
-                         Ipopt::IpoptCalculatedQuantities* /*ip_cq*/) override {
-    x.assign(xv, xv + n);
-    z_lo.assign(z_L, z_L + n);
-    z_hi.assign(z_U, z_U + n);
-    lambda.assign(lambda_v, lambda_v + m);
-    objective = obj_value;
-    finalized = true;
-  }
-
- private:
-  // 1/2 x'Hx + g'x from the Hessian's lower-triangle entries; its gradient into grad if given.
-  Number objective_at(const Number* xv, Number* grad) const {
-    const Idx nv = n_x + n_w;
-    Number quad = 0, lin = 0;
-    if (grad != nullptr) std::fill_n(grad, nv, Number(0));
-    for (std::size_t e = 0; e < hess_val.size(); ++e) {
-      const Idx i = hess_row[e], j = hess_col[e];
-      const Number h = hess_val[e];
-      if (i == j) {
-        quad += h * xv[i] * xv[i];
-        if (grad != nullptr) grad[i] += h * xv[i];
-      } else {
-        quad += Number(2) * h * xv[i] * xv[j];
-        if (grad != nullptr) {
-          grad[i] += h * xv[j];
-          grad[j] += h * xv[i];
-        }
-      }
-    }
-    const QpProblem<double>& p = *problem;
-    for (Idx i = 0; i < n_x; ++i) {
-      lin += p.g(i) * xv[i];
-      if (grad != nullptr) grad[i] += p.g(i);
-    }
-    return Number(0.5) * quad + lin;
-  }
-};
-
-}  // namespace detail
 
 /// Ipopt as a QP solver of topocoords/qp.hpp. Scalar: double, or float (the problem is widened
 /// to double exactly, the answer rounded to float; one copy of the problem per solve). long
@@ -291,35 +155,20 @@ class IpoptQpSolver {
   using Index = Eigen::Index;
   using Class = detail::QpRowClass;
 
-  // One constraint of the polish: a row of A (kind Equality), of C (Inequality) or a bound.
-  struct Con {
-    QpConstraintKind kind;
-    Index index;
-    double lo, hi;
-    bool equality;
-  };
-
   IpoptQpOptions options_;
   IpoptQpInfo info_;
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app_;
   QpProblem<double> widened_;
-  QpResult<double> wide_result_;
+  QpResult<double> wide_result_, raw_;
 
   // per solve
   std::vector<Class> a_class_, c_class_, b_class_;
   std::vector<Index> a_kept_, c_kept_;  // rows of A / C passed to Ipopt, in Ipopt's order
-  Matrix H_, L_;                        // dense H and its Cholesky factor (polish, PD test)
-  bool have_factor_ = false;
-  // polish
-  std::vector<Con> cons_;
-  std::vector<signed char> side_;  // per con: 0 inactive, -1 at lo, +1 at hi (equalities: +1)
-  std::vector<double> strength_;   // Ipopt's relative multiplier, for the order of the set
-  std::vector<std::size_t> order_, selected_;
-  Matrix Q_, R_;
-  Vector w_, c_, beta_, mult_, u_;
+  detail::QpPolish polish_;             // dense H, its factor, the polish and the final check
+  Matrix Q_;
+  Vector w_, c_;
 
   static double inf() { return std::numeric_limits<double>::infinity(); }
-  static double nan() { return std::numeric_limits<double>::quiet_NaN(); }
 
   template <class S>
   static void fail(const QpProblem<S>& p, QpResult<S>& r, QpStatus status) {
@@ -371,17 +220,18 @@ class IpoptQpSolver {
       fail(p, r, status);
       return status;
     }
-    have_factor_ = false;
     const bool lift = p.hessian_form == QpHessianForm::DiagonalPlusGram &&
                       (options_.gram == IpoptGramForm::Lifted ||
                        (options_.gram == IpoptGramForm::Auto && 4 * p.J.rows() <= n));
     info_.lifted = lift && p.J.rows() > 0;
     if (p.hessian_form == QpHessianForm::Dense || options_.polish) {
-      status = factorize(p);
+      status = polish_.factorize(p);  // also the positive-definiteness test of a dense H
       if (status != QpStatus::Solved) {
         fail(p, r, status);
         return status;
       }
+    } else {
+      polish_.forget_factor();  // d > 0: diag(d) + J'J is positive definite
     }
     status = select_equalities(p, s);
     if (status != QpStatus::Solved) {
@@ -443,49 +293,28 @@ class IpoptQpSolver {
       r.iterations = info_.ipopt_iterations;
       return r.status;
     }
-    raw_result(p, *program, r);
     if (status != QpStatus::Solved) {  // Infeasible, MaxIterations: Ipopt's last iterate
+      raw_result(p, *program, r);
       r.status = status;
       return status;
     }
-    if (options_.polish && polish(p, s, *program, r)) {
+    raw_result(p, *program, raw_);
+    polish_.set_constraints(p, b_class_, a_kept_, c_kept_, c_class_);
+    if (options_.polish && polish_.polish(p, s, raw_, r)) {
       info_.polished = true;
     } else {
-      raw_result(p, *program, r);
-      raw_active_set(p, r);
+      r = raw_;
+      polish_.raw_active_set(p, r);
     }
+    info_.polish_changes = polish_.changes();
     r.status = QpStatus::Solved;
+    r.iterations = info_.ipopt_iterations;
     r.objective = 0.5 * r.x.dot(hessian_times(p, r.x)) + p.g.dot(r.x);
-    if (s.verify_solution && !verify(p, s, r)) {
+    if (s.verify_solution && !polish_.verify(p, s, r, a_class_, c_class_)) {
       fail(p, r, QpStatus::NumericalFailure);
       r.iterations = info_.ipopt_iterations;
       return r.status;
     }
-    return QpStatus::Solved;
-  }
-
-  // Dense H (lower triangle symmetrised, as Ipopt reads it) and its Cholesky factor; refuses H
-  // that is not numerically positive definite (smallest pivot^2 <= n eps max H_ii), as the
-  // built-in solver does.
-  QpStatus factorize(const QpProblem<double>& p) {
-    const Index n = p.g.size();
-    if (p.hessian_form == QpHessianForm::Dense) {
-      H_ = p.H.selfadjointView<Eigen::Lower>();
-    } else {
-      H_ = dense_hessian(p);
-    }
-    if (n == 0) {
-      have_factor_ = true;
-      return QpStatus::Solved;
-    }
-    L_ = H_;
-    Eigen::LLT<Eigen::Ref<Matrix>, Eigen::Lower> llt(L_);
-    if (llt.info() != Eigen::Success) return QpStatus::NumericalFailure;
-    const double pivot = L_.diagonal().minCoeff();
-    const double floor = static_cast<double>(n) * std::numeric_limits<double>::epsilon() *
-                         H_.diagonal().maxCoeff();
-    if (!(pivot * pivot > floor)) return QpStatus::NumericalFailure;
-    have_factor_ = true;
     return QpStatus::Solved;
   }
 
@@ -624,10 +453,10 @@ class IpoptQpSolver {
       for (Index i = 0; i < n; ++i) add_hess(i, i, p.d(i));
       for (Index i = 0; i < k; ++i) add_hess(n + i, n + i, 1.0);
     } else {
-      const Matrix& H = have_factor_ ? H_ : p.H;  // Gram form without polish: formed below
+      // the dense H of the factorisation; without it (Gram form, no polish) formed here
       Matrix formed;
-      const Matrix* src = &H;
-      if (!have_factor_ && p.hessian_form == QpHessianForm::DiagonalPlusGram) {
+      const Matrix* src = &polish_.hessian();
+      if (!polish_.has_factor()) {
         formed = dense_hessian(p);
         src = &formed;
       }
@@ -699,278 +528,6 @@ class IpoptQpSolver {
     }
     for (Index i = 0; i < n; ++i)
       if (b_class_[static_cast<std::size_t>(i)] == Class::Equality) r.z_bounds(i) = -grad(i);
-  }
-
-  // Scales of the activity test: gradient scale G and solution scale X.
-  static std::pair<double, double> scales(const QpProblem<double>& p, const Vector& x) {
-    const double G = std::max({1.0, p.g.template lpNorm<Eigen::Infinity>(),
-                               hessian_times(p, x).template lpNorm<Eigen::Infinity>()});
-    const double X = std::max(1.0, x.template lpNorm<Eigen::Infinity>());
-    return {G, X};
-  }
-
-  // Which side of lo <= value <= hi Ipopt's multiplier says is active: the one whose relative
-  // multiplier |z| |c| / G exceeds its relative slack / (|c| X) (at an interior-point solution
-  // the product of the two is about mu, so one is large and the other small).
-  static int active_side(double value, double lo, double hi, double mult, double norm, double G,
-                         double X, double& strength) {
-    strength = std::abs(mult) * norm / G;
-    if (mult < 0 && lo > -inf() && strength > std::abs(value - lo) / (norm * X)) return -1;
-    if (mult > 0 && hi < inf() && strength > std::abs(hi - value) / (norm * X)) return 1;
-    return 0;
-  }
-
-  // The constraints of the polish and their initial sides from Ipopt's answer.
-  void collect(const QpProblem<double>& p, const QpResult<double>& raw) {
-    const auto sc = scales(p, raw.x);
-    cons_.clear();
-    side_.clear();
-    strength_.clear();
-    auto add = [&](QpConstraintKind kind, Index index, double lo, double hi, bool equality,
-                   double value, double mult, double norm) {
-      cons_.push_back({kind, index, lo, hi, equality});
-      double strength = 0;
-      const int sd = equality ? 1 : active_side(value, lo, hi, mult, norm, sc.first, sc.second, strength);
-      side_.push_back(static_cast<signed char>(sd));
-      strength_.push_back(equality ? inf() : strength);
-    };
-    for (Index i = 0; i < static_cast<Index>(b_class_.size()); ++i) {
-      const Class c = b_class_[static_cast<std::size_t>(i)];
-      if (c == Class::Ignored) continue;
-      add(QpConstraintKind::Bound, i, p.lb.size() != 0 ? p.lb(i) : -inf(),
-          p.ub.size() != 0 ? p.ub(i) : inf(), c == Class::Equality, raw.x(i), raw.z_bounds(i), 1.0);
-    }
-    for (Index i : a_kept_)
-      add(QpConstraintKind::Equality, i, p.b(i), p.b(i), true, 0, 0, 1);
-    for (Index i : c_kept_) {
-      const bool eq = c_class_[static_cast<std::size_t>(i)] == Class::Equality;
-      add(QpConstraintKind::Inequality, i, p.l(i), p.u(i), eq, p.C.row(i).dot(raw.x), raw.z(i),
-          p.C.row(i).norm());
-    }
-  }
-
-  void load_normal(const QpProblem<double>& p, const Con& c, Vector& v) const {
-    if (c.kind == QpConstraintKind::Bound) {
-      v.setZero(p.g.size());
-      v(c.index) = 1;
-    } else if (c.kind == QpConstraintKind::Equality) {
-      v = p.A.row(c.index).transpose();
-    } else {
-      v = p.C.row(c.index).transpose();
-    }
-  }
-
-  double row_value(const QpProblem<double>& p, const Con& c, const Vector& x) const {
-    if (c.kind == QpConstraintKind::Bound) return x(c.index);
-    if (c.kind == QpConstraintKind::Equality) return p.A.row(c.index).dot(x);
-    return p.C.row(c.index).dot(x);
-  }
-
-  double row_norm(const QpProblem<double>& p, const Con& c) const {
-    if (c.kind == QpConstraintKind::Bound) return 1;
-    if (c.kind == QpConstraintKind::Equality) return p.A.row(c.index).norm();
-    return p.C.row(c.index).norm();
-  }
-
-  // The polish: with the sides in side_, solve  H x + g + N'mu = 0,  N x = beta  for the held
-  // constraints (equalities first, then inequalities by Ipopt's multiplier, strongest first),
-  // keeping those independent in the H^-1 metric (F^-1 N = Q R, Gram–Schmidt twice, H = F F');
-  // then drop the inequality whose multiplier has the wrong sign (largest first) or add the
-  // most violated constraint, and solve again. Returns false when that does not settle within
-  // the pass cap; r is then untouched. Each pass costs O(n^2 q).
-  bool polish(const QpProblem<double>& p, const QpSettings<double>& s,
-              const detail::IpoptQpProgram& t, QpResult<double>& r) {
-    if (!have_factor_) return false;
-    const Index n = p.g.size();
-    QpResult<double> raw;
-    raw_result(p, t, raw);
-    collect(p, raw);
-    const std::size_t m = cons_.size();
-    const auto sc = scales(p, raw.x);
-    const double G = sc.first;
-    u_ = -p.g;  // u = F^-1 g (sign folded: u_ = -F^-1 g)
-    L_.template triangularView<Eigen::Lower>().solveInPlace(u_);
-    Q_.resize(n, n);
-    R_.resize(n, n);
-    const int max_passes = 10 + 2 * static_cast<int>(std::min<std::size_t>(m, 50));
-    for (int pass = 0; pass < max_passes; ++pass) {
-      order_.clear();
-      for (std::size_t k = 0; k < m; ++k)
-        if (side_[k] != 0) order_.push_back(k);
-      std::stable_sort(order_.begin(), order_.end(), [this](std::size_t a, std::size_t b) {
-        return strength_[a] > strength_[b];
-      });
-      // F^-1 N = Q R over the independent ones
-      selected_.clear();
-      Index q = 0;
-      beta_.resize(n);
-      for (std::size_t k : order_) {
-        if (q >= n) break;
-        load_normal(p, cons_[k], w_);
-        L_.template triangularView<Eigen::Lower>().solveInPlace(w_);
-        const double wnorm = w_.norm();
-        c_.setZero(n);
-        for (int rep = 0; rep < 2 && q > 0; ++rep) {
-          const Vector coef = Q_.leftCols(q).transpose() * w_;
-          w_.noalias() -= Q_.leftCols(q) * coef;
-          c_.head(q) += coef;
-        }
-        const double rest = w_.norm();
-        if (!(rest > s.dependency_tolerance * wnorm)) continue;  // dependent: multiplier 0
-        Q_.col(q) = w_ / rest;
-        R_.col(q).head(q) = c_.head(q);
-        R_.col(q).tail(n - q).setZero();
-        R_(q, q) = rest;
-        beta_(q) = side_[k] < 0 ? cons_[k].lo : cons_[k].hi;
-        selected_.push_back(k);
-        ++q;
-      }
-      // held inequalities left out (dependent on the stronger ones, or beyond n of them) are
-      // inactive from now on; the feasibility test below brings them back if they are violated
-      for (std::size_t k : order_)
-        if (!cons_[k].equality &&
-            std::find(selected_.begin(), selected_.end(), k) == selected_.end())
-          side_[k] = 0;
-      // N x = beta with x = F^-T (u + Q v), v = -R mu:  R' Q' (u + Q v) = beta  ->  v = R'^-1 beta - Q'u
-      Vector v = beta_.head(q);
-      if (q > 0) {
-        R_.topLeftCorner(q, q).template triangularView<Eigen::Upper>().transpose().solveInPlace(v);
-        v.noalias() -= Q_.leftCols(q).transpose() * u_;
-      }
-      Vector x = u_;
-      if (q > 0) x.noalias() += Q_.leftCols(q) * v;
-      L_.template triangularView<Eigen::Lower>().transpose().solveInPlace(x);
-      mult_ = -v;
-      if (q > 0) R_.topLeftCorner(q, q).template triangularView<Eigen::Upper>().solveInPlace(mult_);
-      if (!x.allFinite() || !mult_.allFinite()) return false;
-      // signs: z <= 0 at lo, >= 0 at hi (equalities free)
-      std::size_t worst = m;
-      double worst_value = 0;
-      for (Index j = 0; j < q; ++j) {
-        const std::size_t k = selected_[static_cast<std::size_t>(j)];
-        if (cons_[k].equality) continue;
-        const double norm = row_norm(p, cons_[k]);
-        const double wrong = side_[k] < 0 ? mult_(j) : -mult_(j);
-        if (wrong * norm > s.feasibility_tolerance * G) {
-          if (wrong * norm > worst_value) {
-            worst_value = wrong * norm;
-            worst = k;
-          }
-        } else if (wrong > 0) {
-          mult_(j) = 0;  // rounding: a weakly active constraint
-        }
-      }
-      if (worst < m) {
-        side_[worst] = 0;
-        ++info_.polish_changes;
-        continue;
-      }
-      // feasibility of everything (held but dependent constraints included)
-      std::size_t most = m;
-      double most_value = 0;
-      int most_side = 0;
-      for (std::size_t k = 0; k < m; ++k) {
-        const Con& c = cons_[k];
-        const double value = row_value(p, c, x);
-        const double norm = row_norm(p, c);
-        const double below = c.lo - value, above = value - c.hi;
-        const double tol_lo = s.feasibility_tolerance * std::max(norm, std::abs(c.lo));
-        const double tol_hi = s.feasibility_tolerance * std::max(norm, std::abs(c.hi));
-        if (below > tol_lo && below / norm > most_value) {
-          most_value = below / norm;
-          most = k;
-          most_side = -1;
-        } else if (above > tol_hi && above / norm > most_value) {
-          most_value = above / norm;
-          most = k;
-          most_side = 1;
-        }
-      }
-      if (most < m) {
-        if (side_[most] != 0) return false;  // an equality violated: dependent, inconsistent
-        side_[most] = static_cast<signed char>(most_side);
-        strength_[most] = 0;  // after the others
-        ++info_.polish_changes;
-        continue;
-      }
-      // settled: write the answer
-      r.x = x;
-      r.y.setZero(p.A.rows());
-      r.z.setZero(p.C.rows());
-      r.z_bounds.setZero(p.has_bounds() ? n : 0);
-      r.active_set.clear();
-      for (Index j = 0; j < q; ++j) {
-        const std::size_t k = selected_[static_cast<std::size_t>(j)];
-        const Con& c = cons_[k];
-        QpActiveConstraint a;
-        a.kind = c.kind;
-        a.index = c.index;
-        a.side = c.equality ? QpSide::Equal : side_[k] < 0 ? QpSide::Lower : QpSide::Upper;
-        r.active_set.push_back(a);
-        if (c.kind == QpConstraintKind::Bound) r.z_bounds(c.index) = mult_(j);
-        else if (c.kind == QpConstraintKind::Equality) r.y(c.index) = mult_(j);
-        else r.z(c.index) = mult_(j);
-      }
-      return true;
-    }
-    return false;
-  }
-
-  // Active set of Ipopt's own answer (polish off or failed): the constraints active_side picks
-  // and every equality; the multipliers of the others are set to 0.
-  void raw_active_set(const QpProblem<double>& p, QpResult<double>& r) {
-    collect(p, r);
-    for (std::size_t k = 0; k < cons_.size(); ++k) {
-      const Con& c = cons_[k];
-      double* mult = c.kind == QpConstraintKind::Bound       ? &r.z_bounds(c.index)
-                     : c.kind == QpConstraintKind::Equality ? &r.y(c.index)
-                                                            : &r.z(c.index);
-      if (side_[k] == 0) {
-        *mult = 0;
-        continue;
-      }
-      QpActiveConstraint a;
-      a.kind = c.kind;
-      a.index = c.index;
-      a.side = c.equality ? QpSide::Equal : side_[k] < 0 ? QpSide::Lower : QpSide::Upper;
-      r.active_set.push_back(a);
-    }
-  }
-
-  // The built-in solver's final check, on every constraint: stationarity within
-  // verification_tolerance of its largest term, each constraint within
-  // verification_tolerance max(|c| max(1, |x|), |beta|), wrong-signed multipliers and
-  // complementarity |z| slack within verification_tolerance of the stationarity scale.
-  bool verify(const QpProblem<double>& p, const QpSettings<double>& s,
-              const QpResult<double>& r) const {
-    if (!r.x.allFinite() || !r.y.allFinite() || !r.z.allFinite() || !r.z_bounds.allFinite())
-      return false;
-    const QpKktResiduals<double> k = qp_kkt_residuals(p, r);
-    const double tol = s.verification_tolerance;
-    const double xnorm = std::max(1.0, r.x.template lpNorm<Eigen::Infinity>());
-    if (!(k.stationarity <= tol * k.scale)) return false;
-    if (!(k.dual <= tol * k.scale)) return false;
-    if (!(k.complementarity <= tol * k.scale * xnorm)) return false;
-    for (const Con& c : cons_) {
-      const double value = row_value(p, c, r.x);
-      const double norm = row_norm(p, c) * xnorm;
-      if (c.lo > -inf() && !(c.lo - value <= tol * std::max(norm, std::abs(c.lo)))) return false;
-      if (c.hi < inf() && !(value - c.hi <= tol * std::max(norm, std::abs(c.hi)))) return false;
-    }
-    // rows of A / C left out as dependent equalities
-    for (Index i = 0; i < p.A.rows(); ++i) {
-      if (a_class_[static_cast<std::size_t>(i)] != Class::Equality) continue;
-      const double norm = p.A.row(i).norm() * xnorm;
-      if (!(std::abs(p.A.row(i).dot(r.x) - p.b(i)) <= tol * std::max(norm, std::abs(p.b(i)))))
-        return false;
-    }
-    for (Index i = 0; i < p.C.rows(); ++i) {
-      if (c_class_[static_cast<std::size_t>(i)] != Class::Equality) continue;
-      const double norm = p.C.row(i).norm() * xnorm;
-      if (!(std::abs(p.C.row(i).dot(r.x) - p.l(i)) <= tol * std::max(norm, std::abs(p.l(i)))))
-        return false;
-    }
-    return true;
   }
 };
 
