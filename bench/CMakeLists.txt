@@ -11,3 +11,9 @@ foreach(_src IN LISTS _tc_bench_sources)
                                          benchmark::benchmark)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 endforeach()
+
+# bench_qp reports the Ipopt adapter beside the built-in solver when topocoords::ipopt exists.
+if(TARGET topocoords::ipopt AND TARGET bench_qp)
+  target_link_libraries(bench_qp PRIVATE topocoords::ipopt)
+  target_compile_definitions(bench_qp PRIVATE TOPOCOORDS_BENCH_HAVE_IPOPT=1)
+endif()

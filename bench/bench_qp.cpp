@@ -11,8 +11,11 @@
 //                            matrix, Givens rotations on J at every addition and removal)
 //   Baseline/Cholesky        LLT of H only                   (what no dense method can avoid)
 //   Baseline/CholeskyInverse LLT of H and J = L^-T             (the set-up of the textbook form)
-// Counters: iterations (active-set changes), active (size of the final active set),
-// solves (per second, kIsRate).
+//   Ipopt/...                IpoptQpSolver (topocoords/qp/ipopt.hpp) on the same problems, when
+//                            built with Ipopt (TOPOCOORDS_BENCH_HAVE_IPOPT): polished, "Raw" without
+//                            the polish; "Lifted" / "GramDense" choose how H = I + J'J is passed
+// Counters: iterations (active-set changes; for Ipopt its interior-point iterations), active
+// (size of the final active set), solves (per second, kIsRate).
 // GCC 12 with -march=native (AVX-512) reports -Wmaybe-uninitialized inside its own
 // avx512fintrin.h when inlining Eigen's packet code (GCC bug 105593, fixed in GCC 13): a false
 // positive in system headers that -Werror would turn into a build failure.
@@ -35,6 +38,10 @@
 #include <vector>
 
 #include "topocoords/qp.hpp"
+#include "topocoords/qp/dual_active_set.hpp"
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+#include "topocoords/qp/ipopt.hpp"
+#endif
 
 namespace {
 
@@ -378,6 +385,50 @@ void BM_Cholesky(benchmark::State& state, Shape shape, bool inverse) {
   state.counters["solves"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+// Ipopt cold (an interior-point method has no warm start from an active set), checked against
+// the built-in solver on the same problem.
+void BM_Ipopt(benchmark::State& state, Shape shape, bool structured, bool rows_for_bounds,
+              topocoords::IpoptQpOptions options) {
+  Frames f = make_frames(shape, kSeed);
+  QpProblem<double> p = f.current;
+  if (structured) p = as_structured(p, f.Jt);
+  if (rows_for_bounds) p = bounds_as_rows(p);
+  topocoords::IpoptQpSolver<double> solver(options);
+  QpResult<double> result;
+  QpSettings<double> settings;
+  if (!options.polish) settings.verify_solution = false;  // Ipopt's iterate as it is
+  solver.solve_into(p, settings, result);
+  check_same(result, DualActiveSetSolver<double>().solve(f.current));
+  for (auto _ : state) {
+    solver.solve_into(p, settings, result);
+    benchmark::DoNotOptimize(result.x.data());
+  }
+  report(state, result);
+}
+
+void register_ipopt(const std::string& tag, Shape shape, bool coordinate_tracking) {
+  using topocoords::IpoptGramForm;
+  topocoords::IpoptQpOptions polished, raw, lifted, gram_dense;
+  raw.polish = false;
+  lifted.gram = IpoptGramForm::Lifted;
+  gram_dense.gram = IpoptGramForm::Dense;
+  benchmark::RegisterBenchmark(("Ipopt/DenseCold/" + tag).c_str(), BM_Ipopt, shape, false, false, polished)
+      ->Unit(benchmark::kMillisecond);
+  if (!coordinate_tracking) {
+    benchmark::RegisterBenchmark(("Ipopt/DenseColdRaw/" + tag).c_str(), BM_Ipopt, shape, false, false, raw)
+        ->Unit(benchmark::kMillisecond);
+    benchmark::RegisterBenchmark(("Ipopt/StructuredCold/" + tag).c_str(), BM_Ipopt, shape, true, false, polished)
+        ->Unit(benchmark::kMillisecond);
+  } else {
+    benchmark::RegisterBenchmark(("Ipopt/StructuredLifted/" + tag).c_str(), BM_Ipopt, shape, true, false, lifted)
+        ->Unit(benchmark::kMillisecond);
+    benchmark::RegisterBenchmark(("Ipopt/StructuredGramDense/" + tag).c_str(), BM_Ipopt, shape, true, false, gram_dense)
+        ->Unit(benchmark::kMillisecond);
+  }
+}
+#endif
+
 void register_all() {
   struct Named {
     const char* name;
@@ -392,6 +443,9 @@ void register_all() {
     benchmark::RegisterBenchmark(("DualActiveSet/DenseCold/" + tag).c_str(), BM_Cold, c.shape, false, false);
     benchmark::RegisterBenchmark(("DualActiveSet/DenseWarm/" + tag).c_str(), BM_Warm, c.shape, false);
     benchmark::RegisterBenchmark(("DualActiveSet/StructuredCold/" + tag).c_str(), BM_Cold, c.shape, true, false);
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+    register_ipopt(tag, c.shape, false);
+#endif
   }
   const Named coordinate_tracking[] = {{"n42_m64_k6", kSmallCoord},
                                        {"n288_m400_k32", kLargeCoord},
@@ -402,9 +456,17 @@ void register_all() {
     benchmark::RegisterBenchmark(("DualActiveSet/DenseCold/" + tag).c_str(), BM_Cold, c.shape, false, false);
     benchmark::RegisterBenchmark(("DualActiveSet/StructuredCold/" + tag).c_str(), BM_Cold, c.shape, true, false);
     benchmark::RegisterBenchmark(("DualActiveSet/StructuredWarm/" + tag).c_str(), BM_Warm, c.shape, true);
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+    register_ipopt(tag, c.shape, true);
+#endif
   }
   benchmark::RegisterBenchmark("DualActiveSet/BoundsNative/n288_m400", BM_Cold, kLargeBounds, false, false);
   benchmark::RegisterBenchmark("DualActiveSet/BoundsAsRows/n288_m400", BM_Cold, kLargeBounds, false, true);
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+  benchmark::RegisterBenchmark("Ipopt/BoundsNative/n288_m400", BM_Ipopt, kLargeBounds, false, false,
+                               topocoords::IpoptQpOptions())
+      ->Unit(benchmark::kMillisecond);
+#endif
 }
 
 }  // namespace
