@@ -15,8 +15,9 @@
 #include <random>
 #include <vector>
 
-#include "topocoords/chain.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "support/counting_new.hpp"
 
@@ -44,7 +45,7 @@ struct Chains {
       const std::string name = "c" + std::to_string(k) + "_";
       const int base = tree.add_fixed(topocoords::kRootLink, Vec3(roots[k].x(), roots[k].y(), 0), name + "base");
       tree.set_offset_rotation(base, up);
-      const int tip = topocoords::add_serial_chain<double>(tree, base, Vec3::Zero(), segments,
+      const int tip = topocoords::add_serial_body<double>(tree, base, Vec3::Zero(), segments,
                                                           JointType::Universal, 0.1, name);
       chains.push_back(topocoords::point_path(tree, tree.find_link(name + "0"), tip));
     }
@@ -132,7 +133,7 @@ TEST_CASE("step tasks: a writhe bound holds against a target that would tangle t
     }
     CAPTURE(bounded, worst, final_w);
     if (bounded) {
-      CHECK(worst <= 0.5 + 0.01);  // the bound is on the linearisation: second-order slack
+      CHECK(worst <= 0.5);  // certified on the actual points (the linear prediction P + J dq)
       CHECK(worst >= 0.45);        // and the target pushed it there
     } else {
       CHECK(worst > 0.8);  // without the bound the same target tangles the pair
@@ -373,7 +374,8 @@ TEST_CASE("step tasks: one writhe matrix per pair of chains, whatever the order 
     dq[order] = step.solve(q);
     REQUIRE(step.report().status == StepStatus::Solved);
     rows[order] = step.problem().C.rows();
-    CHECK(rows[order] == 5 * 5 + 1);  // one pair's penetration rows and the bound, not two
+    // one pair: its penetration rows, the bound and the distance guard's slots, not two pairs
+    CHECK(rows[order] == 5 * 5 + 1 + 5 * 5);
     CHECK_THROWS(step.set_weight(g, 1.0));   // a guard has no weight ...
     CHECK_THROWS(step.set_target(g, MatX::Zero(5, 5)));  // ... and no target
   }

@@ -9,7 +9,9 @@
 //                    scale_writhe (S), desired_writhe_matrix (eq. 4)
 //   qp.hpp           QpProblem, QpSettings, QpResult, QpStatus, the solver concept
 //   qp/dual_active_set.hpp  the built-in solver, solve_qp
-//   chain.hpp        kinematic trees: forward kinematics, point and centre-of-mass Jacobians
+//   parallel.hpp     ParallelSettings: the threads of the large writhe matrices
+//   kinematics.hpp   kinematic trees, forward kinematics, point chains, their Jacobians
+//   kinematics/models.hpp  ready-made trees: serial body, humanoid, octopus
 //   step.hpp         TopologyStep: one frame of eq. (9) through any QP solver
 //   interpolate.hpp  keyframe interpolation in topology space
 //   loops.hpp        LoopSequence: a chain through a sequence of loops (eq. 10)
@@ -18,6 +20,7 @@
 #include "topocoords/version.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
+#include "topocoords/parallel.hpp"
 #include "topocoords/writhe.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"
@@ -25,7 +28,8 @@
 #include "topocoords/desired.hpp"
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/dual_active_set.hpp"
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/loops.hpp"

@@ -1,46 +1,25 @@
-// topocoords/detail/chain_rotation.hpp — the rotations behind chain.hpp (not included directly).
+// topocoords/detail/rotation.hpp — the rotations behind the kinematics (kinematics/tree.hpp):
+// Rodrigues' formula for the revolute axes and the exponential map of SO(3) with its left
+// Jacobian for ball and free joints. Not included directly; docs/kinematics.md has the long form.
 //
 // Column vectors, right-handed frames, radians. skew(v) * x == v.cross(x).
 #pragma once
 
 #include <cmath>
 #include <limits>
-#include <type_traits>
 
 #include <Eigen/Core>
 
 namespace topocoords {
 namespace detail {
-namespace chain {
+namespace kinematics {
 
 template <typename Scalar>
 using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
 template <typename Scalar>
 using Matrix3 = Eigen::Matrix<Scalar, 3, 3>;
 
-/// True for finite values, false for NaN and +-inf. Written without std::isfinite so that it works
-/// for every Scalar with arithmetic and ==, AutoDiff included (inf - inf and NaN - NaN are NaN).
-template <typename Scalar>
-inline bool is_finite(const Scalar& x) {
-  return (x - x) == Scalar(0);
-}
-
-template <typename Derived>
-inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
-  for (Eigen::Index j = 0; j < m.cols(); ++j) {
-    for (Eigen::Index i = 0; i < m.rows(); ++i) {
-      if (!is_finite(m(i, j))) return false;
-    }
-  }
-  return true;
-}
-
-template <typename Scalar>
-inline Scalar quiet_nan() {
-  return Scalar(std::numeric_limits<double>::quiet_NaN());
-}
-
-/// a x b (chain.hpp needs only Eigen/Core, not Eigen/Geometry).
+/// a x b (the kinematics need only Eigen/Core, not Eigen/Geometry).
 template <typename DerivedA, typename DerivedB>
 inline Vector3<typename DerivedA::Scalar> cross(const Eigen::MatrixBase<DerivedA>& a,
                                                 const Eigen::MatrixBase<DerivedB>& b) {
@@ -120,6 +99,6 @@ inline void rotation_vector_exp(const Vector3<Scalar>& phi, Matrix3<Scalar>& rot
   left_jacobian = Matrix3<Scalar>::Identity() + b * k + c * k2;
 }
 
-}  // namespace chain
+}  // namespace kinematics
 }  // namespace detail
 }  // namespace topocoords
