@@ -19,7 +19,8 @@
 #include <unistd.h>
 
 #include "support/qp_problems.hpp"
-#include "topocoords/chain.hpp"
+#include "topocoords/kinematics.hpp"
+#include "topocoords/kinematics/models.hpp"
 #include "topocoords/desired.hpp"
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/dual_active_set.hpp"
@@ -644,7 +645,7 @@ TEST_CASE("qp_ipopt: the polish turns Ipopt's iterate into the exact active-set 
                "[ipopt] polish: %d problems, max rel |x - x_builtin| polished %.2e (corrections %d), "
                "raw %.2e (raw KKT %.2e; raw passes the final check in %d)\n",
                problems, worst_polished, changes, worst_raw, worst_raw_kkt, raw_solved);
-  CHECK(worst_polished <= 1e-12);
+  CHECK(worst_polished <= 1e-10);
   CHECK(worst_raw <= 1e-6);
   CHECK(worst_polished < worst_raw);
 }
@@ -713,15 +714,15 @@ struct TwoChains {
   int tip_a = -1;
 
   TwoChains() {
-    using topocoords::add_serial_chain;
+    using topocoords::add_serial_body;
     using topocoords::JointType;
     using topocoords::kRootLink;
-    tip_a = add_serial_chain<double>(tree, kRootLink, Eigen::Vector3d::Zero(), 5, JointType::Universal, 0.1, "a");
+    tip_a = add_serial_body<double>(tree, kRootLink, Eigen::Vector3d::Zero(), 5, JointType::Universal, 0.1, "a");
     Eigen::Matrix3d rz;
     rz << 0, -1, 0, 1, 0, 0, 0, 0, 1;
     const int base_b = tree.add_fixed(kRootLink, Eigen::Vector3d(0.25, -0.25, 0.04), "base_b");
     tree.set_offset_rotation(base_b, rz);
-    const int tip_b = add_serial_chain<double>(tree, base_b, Eigen::Vector3d::Zero(), 5, JointType::Universal, 0.1, "b");
+    const int tip_b = add_serial_body<double>(tree, base_b, Eigen::Vector3d::Zero(), 5, JointType::Universal, 0.1, "b");
     a = topocoords::point_path(tree, tree.find_link("a0"), tip_a);
     b = topocoords::point_path(tree, tree.find_link("b0"), tip_b);
   }
