@@ -16,6 +16,7 @@
 #include "topocoords/qp.hpp"
 #include "topocoords/qp/detail/gram_schmidt.hpp"
 #include "topocoords/qp/detail/dense_kernels.hpp"
+#include "topocoords/qp/detail/validation.hpp"
 #include "topocoords/qp/hessian_factor.hpp"
 
 #include <Eigen/Jacobi>
@@ -83,7 +84,11 @@ class DualActiveSetSolver {
   }
 
  private:
-  enum ConstraintKind : unsigned char { kIgnored = 0, kInequality = 1, kEquality = 2 };
+  // The classes of qp/detail/validation.hpp, the rules shared with the adapters.
+  using ConstraintKind = detail::QpRowClass;
+  static constexpr ConstraintKind kIgnored = ConstraintKind::Ignored;
+  static constexpr ConstraintKind kInequality = ConstraintKind::Inequality;
+  static constexpr ConstraintKind kEquality = ConstraintKind::Equality;
 
   // How the working set's factor is held: Orthonormal, F^-1 N = Q R with Q in basis_; Gram,
   // basis_ holds W = F^-1 N itself and R'R = W'W (the initial block, before any step).
@@ -105,7 +110,7 @@ class DualActiveSetSolver {
 
   // per constraint id
   Vector lower_, upper_, normal_norm_;
-  std::vector<unsigned char> kind_;
+  std::vector<ConstraintKind> kind_;
   std::vector<signed char> active_side_;  // 0 inactive, +1 / -1: active with normal +row / -row
   // The scan for a violated constraint: value < scan_lower_ or value > scan_upper_ (the bounds
   // moved out by half the feasibility tolerance: a superset of violation_exceeds, filtered in
@@ -146,28 +151,6 @@ class DualActiveSetSolver {
   const std::vector<QpActiveConstraint>* warm_set_ = nullptr;  // the caller's result.active_set
 
   static Scalar inf() { return std::numeric_limits<Scalar>::infinity(); }
-
-  /// max |entry| (0 for an empty matrix, NaN when an entry is NaN): one vectorised pass that
-  /// tests finiteness and range together.
-  template <class Derived>
-  static Scalar largest_magnitude(const Eigen::DenseBase<Derived>& m) {
-    if (m.size() == 0) return Scalar(0);
-    return m.derived().cwiseAbs().template maxCoeff<Eigen::PropagateNaN>();
-  }
-
-  /// Every |entry| <= sqrt(max()): beyond that, squares and products of the data overflow
-  /// (a NaN or an infinity fails as well).
-  template <class Derived>
-  static bool within_range(const Eigen::DenseBase<Derived>& m) {
-    using std::sqrt;
-    return largest_magnitude(m) <= sqrt(std::numeric_limits<Scalar>::max());
-  }
-
-  template <class Derived>
-  static bool any_nan(const Eigen::DenseBase<Derived>& m) {
-    using std::isnan;
-    return isnan(largest_magnitude(m));  // infinities are allowed here
-  }
 
   static std::size_t at(Index i) { return static_cast<std::size_t>(i); }
 
@@ -245,37 +228,11 @@ class DualActiveSetSolver {
     mi_ = rows_of_c_;
     nb_ = p.has_bounds() ? n : 0;
     num_constraints_ = me_ + mi_ + nb_;
-    auto cols_ok = [n](const Matrix& M) { return M.cols() == n || (M.rows() == 0 && M.cols() == 0); };
-    if (p.hessian_form == QpHessianForm::Dense) {
-      if (p.H.rows() != n || p.H.cols() != n) return QpStatus::InvalidInput;
-    } else {
-      if (p.d.size() != n || !cols_ok(p.J)) return QpStatus::InvalidInput;
-    }
-    if (!cols_ok(p.A) || p.b.size() != me_) return QpStatus::InvalidInput;
-    if (!cols_ok(p.C) || p.l.size() != mi_ || p.u.size() != mi_) return QpStatus::InvalidInput;
-    if (p.lb.size() != 0 && p.lb.size() != n) return QpStatus::InvalidInput;
-    if (p.ub.size() != 0 && p.ub.size() != n) return QpStatus::InvalidInput;
-    if (!(s.feasibility_tolerance >= 0) || !(s.dependency_tolerance >= 0) ||
-        !(s.symmetry_tolerance >= 0) || !(s.verification_tolerance >= 0))
-      return QpStatus::InvalidInput;
-
-    if (any_nan(p.l) || any_nan(p.u) || any_nan(p.lb) || any_nan(p.ub)) return QpStatus::InvalidInput;
-    // Magnitudes beyond sqrt(max()) (1.3e154 in double): squares and products of the data would
-    // overflow (dependency and feasibility tests included), so such a problem is rejected rather
-    // than answered wrongly. Rescale it. (Found by fuzz_qp: a row 1e300 * x = 0 was accepted.)
-    // The same single pass rejects NaN and infinite entries.
-    if (!within_range(p.g) || !within_range(p.A) || !within_range(p.b)) return QpStatus::InvalidInput;
-    const Scalar largest_h = largest_magnitude(p.H);
-    {
-      using std::sqrt;
-      if (!(largest_h <= sqrt(std::numeric_limits<Scalar>::max()))) return QpStatus::InvalidInput;
-    }
-    if (!within_range(p.d) || !within_range(p.J)) return QpStatus::InvalidInput;
-    if (p.hessian_form == QpHessianForm::Dense) {
-      if (!symmetric(p.H, s.symmetry_tolerance * largest_h)) return QpStatus::InvalidInput;
-    } else {
-      if (n > 0 && !(p.d.minCoeff() > 0)) return QpStatus::InvalidInput;
-    }
+    // Shapes, tolerances, NaN, the data range (|entry| <= sqrt(max()), 1.3e154 in double:
+    // beyond it squares and products overflow, dependency and feasibility tests included, so
+    // such a problem is rejected rather than answered wrongly; found by fuzz_qp), symmetry, d > 0.
+    const QpStatus valid = detail::qp_validate_data(p, s);
+    if (valid != QpStatus::Solved) return valid;
     // The live rows of C, gathered transposed into row_normals_ (a row with l = -inf and
     // u = +inf constrains nothing and is not read), then checked in one contiguous pass.
     live_rows_.resize(at(rows_of_c_));  // first mi_ entries used
@@ -294,30 +251,14 @@ class DualActiveSetSolver {
     }
     num_constraints_ = me_ + mi_ + nb_;
     if (mi_ == rows_of_c_) {
-      if (!within_range(p.C)) return QpStatus::InvalidInput;
+      if (!detail::qp_within_range(p.C)) return QpStatus::InvalidInput;
       row_normals_ = p.C.transpose();
     } else {
       row_normals_.resize(n_, rows_of_c_);
       for (Index k = 0; k < mi_; ++k) row_normals_.col(k) = p.C.row(live_rows_[at(k)]).transpose();
-      if (!within_range(row_normals_.leftCols(mi_))) return QpStatus::InvalidInput;
+      if (!detail::qp_within_range(row_normals_.leftCols(mi_))) return QpStatus::InvalidInput;
     }
     return QpStatus::Solved;
-  }
-
-  // |H_ij - H_ji| <= tolerance for all i, j, compared by 32 x 32 tiles (the transposed reads
-  // stay in cache).
-  static bool symmetric(const Matrix& H, Scalar tolerance) {
-    const Index n = H.rows();
-    constexpr Index tile = 32;
-    for (Index j = 0; j < n; j += tile) {
-      const Index bj = std::min(tile, n - j);
-      for (Index i = j; i < n; i += tile) {
-        const Index bi = std::min(tile, n - i);
-        const Scalar gap = (H.block(i, j, bi, bj) - H.block(j, i, bj, bi).transpose()).cwiseAbs().maxCoeff();
-        if (!(gap <= tolerance)) return false;
-      }
-    }
-    return true;
   }
 
   // Classifies every constraint; Infeasible for l > u, l = +inf, u = -inf, inconsistent zero rows.
@@ -365,18 +306,8 @@ class DualActiveSetSolver {
       const Scalar half = Scalar(0.5) * feasibility_tolerance_;
       scan_lower_(id) = lo == -inf() ? lo : lo - half * std::max(normal_norm_(id), std::abs(lo));
       scan_upper_(id) = hi == inf() ? hi : hi + half * std::max(normal_norm_(id), std::abs(hi));
-      auto& kind = kind_[at(id)];
-      if (lo > hi || lo == inf() || hi == -inf()) return QpStatus::Infeasible;
-      if (normal_norm_(id) == 0) {  // 0 in [lo, hi] up to the tolerance, else no x satisfies the row
-        if (lo > feasibility_tolerance_ || hi < -feasibility_tolerance_) return QpStatus::Infeasible;
-        kind = kIgnored;
-      } else if (lo == hi) {
-        kind = kEquality;
-      } else if (lo == -inf() && hi == inf()) {
-        kind = kIgnored;
-      } else {
-        kind = kInequality;
-      }
+      if (detail::qp_classify(lo, hi, normal_norm_(id), feasibility_tolerance_, kind_[at(id)]) != QpStatus::Solved)
+        return QpStatus::Infeasible;
     }
     return QpStatus::Solved;
   }

@@ -11,9 +11,9 @@
 // Mappings, costs, measured accuracy and speed: docs/qp.md, "Third-party solvers: Ipopt".
 #pragma once
 
-#include "topocoords/detail/ipopt_program.hpp"
-#include "topocoords/detail/qp_polish.hpp"
-#include "topocoords/detail/qp_validation.hpp"
+#include "topocoords/qp/detail/ipopt_program.hpp"
+#include "topocoords/qp/detail/polish.hpp"
+#include "topocoords/qp/detail/validation.hpp"
 #include "topocoords/qp.hpp"
 
 #include <Eigen/QR>

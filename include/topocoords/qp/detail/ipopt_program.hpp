@@ -1,4 +1,4 @@
-// topocoords/detail/ipopt_program.hpp — the QP of IpoptQpSolver (topocoords/qp/ipopt.hpp) as
+// topocoords/qp/detail/ipopt_program.hpp — the QP of IpoptQpSolver (topocoords/qp/ipopt.hpp) as
 // Ipopt's TNLP, with everything precomputed by the adapter (sparsity patterns and values, bounds,
 // start); the callbacks copy. And the lock that serialises Ipopt solves in the process.
 #pragma once

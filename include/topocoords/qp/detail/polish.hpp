@@ -1,4 +1,4 @@
-// topocoords/detail/qp_polish.hpp — for adapters of solvers that do not land exactly on their
+// topocoords/qp/detail/polish.hpp — for adapters of solvers that do not land exactly on their
 // active constraints (interior point, ADMM): QpPolish reads the active set from an approximate
 // answer (x and multipliers in qp.hpp's sign convention), solves the equality-constrained KKT
 // system of that set once, and corrects the set while a multiplier has the wrong sign or a
@@ -6,7 +6,7 @@
 // Used by IpoptQpSolver (topocoords/qp/ipopt.hpp); docs/qp.md, "Third-party solvers: Ipopt".
 #pragma once
 
-#include "topocoords/detail/qp_validation.hpp"
+#include "topocoords/qp/detail/validation.hpp"
 #include "topocoords/qp.hpp"
 
 #include <Eigen/Cholesky>
