@@ -25,6 +25,7 @@
 //   Ipopt/...                IpoptQpSolver (topocoords/qp/ipopt.hpp) on the same problems, when
 //                            built with Ipopt (TOPOCOORDS_BENCH_HAVE_IPOPT): polished, "Raw" without
 //                            the polish; "Lifted" / "GramDense" choose how H = I + J'J is passed
+//   Ipopt/Cold/<suite>       the same on the suites above (cold: no warm start)
 // Counters: iterations (active-set changes; for Ipopt its interior-point iterations), active
 // (size of the final active set), solves (per second, kIsRate).
 // GCC 12 with -march=native (AVX-512) reports -Wmaybe-uninitialized inside its own
@@ -647,6 +648,28 @@ void BM_Ipopt(benchmark::State& state, Shape shape, bool structured, bool rows_f
   report(state, result);
 }
 
+// The suites with Ipopt (cold; the polish on), every answer checked against the built-in one.
+void BM_SuiteIpopt(benchmark::State& state, std::size_t which) {
+  const Suite& suite = suites()[which];
+  topocoords::IpoptQpSolver<double> solver;
+  QpSettings<double> settings;
+  QpResult<double> result;
+  double iterations = 0, active = 0;
+  for (const QpProblem<double>& p : suite.problems) {
+    solver.solve_into(p, settings, result);
+    check_same(result, DualActiveSetSolver<double>().solve(p, settings));
+    iterations += result.iterations;
+    active += static_cast<double>(result.active_set.size());
+  }
+  for (auto _ : state) {
+    for (const QpProblem<double>& p : suite.problems) {
+      solver.solve_into(p, settings, result);
+      benchmark::DoNotOptimize(result.x.data());
+    }
+  }
+  report_suite(state, suite.problems.size(), iterations, active);
+}
+
 void register_ipopt(const std::string& tag, Shape shape, bool coordinate_tracking) {
   using topocoords::IpoptGramForm;
   topocoords::IpoptQpOptions polished, raw, lifted, gram_dense;
@@ -715,6 +738,9 @@ void register_all() {
     benchmark::RegisterBenchmark(("Baseline/GoldfarbIdnani/" + tag).c_str(), BM_SuiteTextbook, id);
     benchmark::RegisterBenchmark(("DualActiveSet/Cold/" + tag).c_str(), BM_SuiteBuiltIn, id, false);
     benchmark::RegisterBenchmark(("DualActiveSet/Warm/" + tag).c_str(), BM_SuiteBuiltIn, id, true);
+#if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
+    benchmark::RegisterBenchmark(("Ipopt/Cold/" + tag).c_str(), BM_SuiteIpopt, id);
+#endif
   }
   benchmark::RegisterBenchmark("DualActiveSet/BoundsNative/n288_m400", BM_Cold, kLargeBounds, false, false);
   benchmark::RegisterBenchmark("DualActiveSet/BoundsAsRows/n288_m400", BM_Cold, kLargeBounds, false, true);
