@@ -18,8 +18,8 @@ int main() { __float128 x = 2; x = sqrtq(x); return static_cast<int>(atan2q(x, x
 unset(CMAKE_REQUIRED_LIBRARIES)
 
 # Test executables to build at -O0 whatever the build type (appended after its flags, so -O0
-# wins), for a build whose other tests need -O1 or more (the sanitizer preset builds every test
-# at -O0).
+# wins): the sanitizer preset lists the AutoDiff-heavy tests, which take longer to compile at
+# -O1 under ASan than they take to run at -O0; the long numeric sweeps stay at -O1.
 set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_kinematics_tree;test_gli)")
 
 # Adapter tests (test_qp_<solver>.cpp) are built only when their package was found.
