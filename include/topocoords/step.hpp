@@ -398,7 +398,8 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "set_metric: W must be finite, nq entries or nq x nq");
     if (!ok) return false;
     if (diagonal) {
-      Vector d = W.derived().template cast<Scalar>();
+      Vector d(nq);  // entry by entry: W may be nq x 1 or (nq = 0) 0 x 0
+      for (Index i = 0; i < nq; ++i) d(i) = static_cast<Scalar>(W(i, 0));
       ok = (d.array() > Scalar(0)).all();
       TOPOCOORDS_ENSURE(ok, "set_metric: a diagonal metric needs every entry > 0");
       if (!ok) return false;
