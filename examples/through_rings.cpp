@@ -289,10 +289,14 @@ int main(int argc, char** argv) {
   if (!opt.svg_path.empty()) {
     ex::SvgOptions so;
     so.title = "through_rings: an arm through three rings (eq. (10), writhe targets raised to 1)";
-    so.subtitle = "top view (x right, y up); the rings are seen edge-on";
+    so.subtitle = "oblique view: turned 40 degrees about z, seen 25 degrees from above (the rings' faces show)";
     so.row_titles = {"topology control: LoopSequence"};
     so.chain_names = {"arm", "ring 0", "ring 1", "ring 2"};
-    so.view << 1, 0, 0, 0, 1, 0, 0, 0, 1;
+    // the front view (x right, z up, -y towards the viewer) after turning the scene about z
+    // and tilting it towards the viewer: the arm along x and the rings' faces both visible
+    const Eigen::Matrix3d front = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
+    so.view = front * Eigen::AngleAxisd(0.44, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+              Eigen::AngleAxisd(-0.70, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const auto doc = ex::svg_motions({&run.motion}, so);
     if (!doc.write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
