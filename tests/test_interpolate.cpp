@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "topocoords/interpolate.hpp"
@@ -163,7 +164,29 @@ struct KeyframeStep {
         pose(step.add_kinematic_rows(s.nq, topocoords::KinematicMode::Soft, 0.0)) {
     step.settings().max_step = 0.05;
   }
+  /// The frame loader of track_keyframes: forward kinematics at q, both chains into the step.
+  auto loader(KeyframeScene& s) {
+    return [&s, this](const Eigen::VectorXd& q) {
+      topocoords::forward_kinematics_into(s.tree, q, s.ks);
+      step.set_chain(ca, topocoords::chain_points(s.ks, s.A),
+                     topocoords::chain_jacobian_compact(s.tree, s.ks, s.A));
+      step.set_chain(cb, topocoords::chain_points(s.ks, s.B),
+                     topocoords::chain_jacobian_compact(s.tree, s.ks, s.B));
+    };
+  }
 };
+
+/// Two keyframes of the scene: q0 uniform in [-0.25, 0.25], q1 = q0 + the same (seeded).
+std::pair<Eigen::VectorXd, Eigen::VectorXd> random_keyframe_pair(Eigen::Index nq, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u(-0.25, 0.25);
+  Eigen::VectorXd q0(nq), q1(nq);
+  for (Eigen::Index i = 0; i < nq; ++i) {
+    q0(i) = u(rng);
+    q1(i) = q0(i) + u(rng);
+  }
+  return {q0, q1};
+}
 
 }  // namespace
 
@@ -272,23 +295,10 @@ TEST_CASE("track_keyframes: reaches every keyframe, follows the interpolated coo
 TEST_CASE("track_keyframes: defaults equal track_keyframe_segment; keyframe matrices make the "
           "keyframe a fixed point") {
   KeyframeScene s;
-  std::mt19937_64 rng(29);
-  std::uniform_real_distribution<double> u(-0.25, 0.25);
-  Eigen::VectorXd q0(s.nq), q1(s.nq);
-  for (Eigen::Index i = 0; i < s.nq; ++i) {
-    q0(i) = u(rng);
-    q1(i) = q0(i) + u(rng);
-  }
+  const auto keyframes = random_keyframe_pair(s.nq, 29);  // no structured binding: lambdas capture them
+  const Eigen::VectorXd &q0 = keyframes.first, &q1 = keyframes.second;
   const auto c0 = s.coords(q0), c1 = s.coords(q1);
-  auto make_load = [&s](KeyframeStep& k) {
-    return [&s, &k](const Eigen::VectorXd& q) {
-      topocoords::forward_kinematics_into(s.tree, q, s.ks);
-      k.step.set_chain(k.ca, topocoords::chain_points(s.ks, s.A),
-                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.A));
-      k.step.set_chain(k.cb, topocoords::chain_points(s.ks, s.B),
-                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.B));
-    };
-  };
+  auto make_load = [&s](KeyframeStep& k) { return k.loader(s); };
   SECTION("defaults: the same steps as track_keyframe_segment") {
     KeyframeStep k1(s), k2(s);
     std::vector<Eigen::VectorXd> via_segment, via_keyframes;
@@ -350,23 +360,10 @@ TEST_CASE("track_keyframes: defaults equal track_keyframe_segment; keyframe matr
 TEST_CASE("track_keyframes with points_at: every step certified on the caller's kinematics; "
           "nullptr is solve(q)") {
   KeyframeScene s;
-  std::mt19937_64 rng(31);
-  std::uniform_real_distribution<double> u(-0.25, 0.25);
-  Eigen::VectorXd q0(s.nq), q1(s.nq);
-  for (Eigen::Index i = 0; i < s.nq; ++i) {
-    q0(i) = u(rng);
-    q1(i) = q0(i) + u(rng);
-  }
+  const auto keyframes = random_keyframe_pair(s.nq, 31);  // no structured binding: lambdas capture them
+  const Eigen::VectorXd &q0 = keyframes.first, &q1 = keyframes.second;
   const auto c0 = s.coords(q0), c1 = s.coords(q1);
-  auto make_load = [&s](KeyframeStep& k) {
-    return [&s, &k](const Eigen::VectorXd& q) {
-      topocoords::forward_kinematics_into(s.tree, q, s.ks);
-      k.step.set_chain(k.ca, topocoords::chain_points(s.ks, s.A),
-                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.A));
-      k.step.set_chain(k.cb, topocoords::chain_points(s.ks, s.B),
-                       topocoords::chain_jacobian_compact(s.tree, s.ks, s.B));
-    };
-  };
+  auto make_load = [&s](KeyframeStep& k) { return k.loader(s); };
   topocoords::KeyframeTrackingOptions<double> opt;
   opt.frames = 25;
   opt.settle_frames = 10;
