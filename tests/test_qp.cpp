@@ -83,6 +83,7 @@ using topocoords::QpStatus;
 using topocoords_test::BruteForceQpSolver;
 using topocoords_test::RandomQpShape;
 using topocoords_test::random_qp;
+using topocoords_test::random_suite_shape;
 using topocoords_test::relative_kkt;
 
 namespace {
@@ -290,12 +291,7 @@ TEST_CASE("qp: random strictly convex problems satisfy the KKT conditions to 1e-
   double worst = 0;
   int active_total = 0;
   for (int trial = 0; trial < 240; ++trial) {
-    RandomQpShape shape;
-    shape.n = 1 + static_cast<int>(rng() % 60);
-    shape.mi = static_cast<int>(rng() % 101);
-    shape.me = static_cast<int>(rng() % static_cast<std::uint64_t>(std::min(10, shape.n / 2) + 1));
-    shape.cond = std::pow(10.0, static_cast<double>(rng() % 5));  // 1 .. 1e4
-    shape.bounds = (trial % 3) == 0;
+    const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     const auto r = solver.solve(p);
     CAPTURE(trial, shape.n, shape.me, shape.mi, shape.cond, shape.bounds);

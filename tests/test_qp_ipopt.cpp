@@ -44,6 +44,7 @@ using topocoords_test::add_row;
 using topocoords_test::identity_problem;
 using topocoords_test::RandomQpShape;
 using topocoords_test::random_qp;
+using topocoords_test::random_suite_shape;
 using topocoords_test::relative_kkt;
 using topocoords_test::row;
 
@@ -246,12 +247,7 @@ TEST_CASE("qp_ipopt: random problems agree with the built-in solver", "[qp][ipop
   IpoptQpSolver<double> solver;
   Agreement agree;
   for (int trial = 0; trial < 240; ++trial) {
-    RandomQpShape shape;
-    shape.n = 1 + static_cast<int>(rng() % 60);
-    shape.mi = static_cast<int>(rng() % 101);
-    shape.me = static_cast<int>(rng() % static_cast<std::uint64_t>(std::min(10, shape.n / 2) + 1));
-    shape.cond = std::pow(10.0, static_cast<double>(rng() % 5));
-    shape.bounds = (trial % 3) == 0;
+    const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     CAPTURE(trial, shape.n, shape.me, shape.mi, shape.cond, shape.bounds);
     agree.check(solver, p);
@@ -617,12 +613,7 @@ TEST_CASE("qp_ipopt: the polish turns Ipopt's iterate into the exact active-set 
   double worst_polished = 0, worst_raw = 0, worst_raw_kkt = 0;
   int raw_solved = 0, problems = 0, changes = 0;
   for (int trial = 0; trial < 60; ++trial) {
-    RandomQpShape shape;
-    shape.n = 1 + static_cast<int>(rng() % 60);
-    shape.mi = static_cast<int>(rng() % 101);
-    shape.me = static_cast<int>(rng() % static_cast<std::uint64_t>(std::min(10, shape.n / 2) + 1));
-    shape.cond = std::pow(10.0, static_cast<double>(rng() % 5));
-    shape.bounds = (trial % 3) == 0;
+    const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     const auto rb = builtin.solve(p);
     REQUIRE(rb.status == QpStatus::Solved);
@@ -665,12 +656,7 @@ TEST_CASE("qp_ipopt: the polish corrects an active set read from a rough iterate
   int problems = 0, solved = 0, corrected = 0, changes = 0;
   double worst = 0;
   for (int trial = 0; trial < 120; ++trial) {
-    RandomQpShape shape;
-    shape.n = 1 + static_cast<int>(rng() % 60);
-    shape.mi = static_cast<int>(rng() % 101);
-    shape.me = static_cast<int>(rng() % static_cast<std::uint64_t>(std::min(10, shape.n / 2) + 1));
-    shape.cond = std::pow(10.0, static_cast<double>(rng() % 5));
-    shape.bounds = (trial % 3) == 0;
+    const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     const auto rb = builtin.solve(p);
     REQUIRE(rb.status == QpStatus::Solved);

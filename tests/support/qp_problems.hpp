@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <initializer_list>
 #include <limits>
 #include <random>
@@ -28,6 +29,20 @@ struct RandomQpShape {
   bool bounds = false;    // simple bounds lb <= x <= ub around the feasible point
   double spread = 3.0;    // how far the unconstrained minimiser lies from the feasible point
 };
+
+/// The shape of the random strictly convex suite (test_qp, test_qp_ipopt): n in 1..60, mi in
+/// 0..100, me in 0..min(10, n / 2), cond(H) in 1 .. 1e4, simple bounds on every third trial; the
+/// draws from rng in this order, so the same seed gives the same problems in every test.
+template <class Rng>
+RandomQpShape random_suite_shape(Rng& rng, int trial) {
+  RandomQpShape shape;
+  shape.n = 1 + static_cast<int>(rng() % 60);
+  shape.mi = static_cast<int>(rng() % 101);
+  shape.me = static_cast<int>(rng() % static_cast<std::uint64_t>(std::min(10, shape.n / 2) + 1));
+  shape.cond = std::pow(10.0, static_cast<double>(rng() % 5));
+  shape.bounds = (trial % 3) == 0;
+  return shape;
+}
 
 /// A strictly convex QP feasible by construction: H = Q diag(cond^(i/(n-1))) Q', rows through a
 /// feasible point x_f with random slack, a mix of two-sided, lower-only and upper-only rows,
