@@ -18,6 +18,7 @@
 #include <string>
 
 #include "topocoords/jacobian.hpp"
+#include "build_label.hpp"
 
 namespace {
 
@@ -47,37 +48,11 @@ Eigen::MatrixXd random_matrix(std::uint64_t seed, Eigen::Index rows, Eigen::Inde
   return M;
 }
 
-#define TOPOCOORDS_BENCH_STR2(x) #x
-#define TOPOCOORDS_BENCH_STR(x) TOPOCOORDS_BENCH_STR2(x)
-
-/// The preset (-DTOPOCOORDS_BENCH_PRESET=name, CMakePresets.json), compiler and instruction set.
-std::string build_label() {
-#if defined(TOPOCOORDS_BENCH_PRESET)
-  std::string s = TOPOCOORDS_BENCH_STR(TOPOCOORDS_BENCH_PRESET);
-#else
-  std::string s = "no-preset";
-#endif
-#if defined(__clang__)
-  s += " clang-" + std::to_string(__clang_major__);
-#elif defined(__GNUC__)
-  s += " gcc-" + std::to_string(__GNUC__);
-#endif
-#if defined(__AVX512F__)
-  s += " avx512";
-#elif defined(__AVX2__)
-  s += " avx2";
-#elif defined(__SSE2__)
-  s += " sse2";
-#else
-  s += " generic";
-#endif
-  return s;
-}
 
 void set_pair_rate(benchmark::State& state, double pairs_per_iteration) {
   state.counters["pairs/s"] = benchmark::Counter(
       pairs_per_iteration * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-  state.SetLabel(build_label());
+  state.SetLabel(topocoords_bench::build_label());
 }
 
 void BM_writhe_matrix_gradients(benchmark::State& state) {

@@ -23,6 +23,7 @@
 
 #include "topocoords/gli.hpp"
 #include "topocoords/writhe.hpp"
+#include "build_label.hpp"
 
 #if __has_include("topocoords/parallel.hpp")
 #define TOPOCOORDS_BENCH_HAVE_PARALLEL 1
@@ -35,39 +36,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-#define TOPOCOORDS_BENCH_STR2(x) #x
-#define TOPOCOORDS_BENCH_STR(x) TOPOCOORDS_BENCH_STR2(x)
-
-/// Which build made these numbers: the preset (passed as -DTOPOCOORDS_BENCH_PRESET=name by the
-/// benchmark presets of CMakePresets.json), the compiler and the instruction set it targets.
-std::string build_label() {
-  std::string s;
-#if defined(TOPOCOORDS_BENCH_PRESET)
-  s += TOPOCOORDS_BENCH_STR(TOPOCOORDS_BENCH_PRESET);
-#else
-  s += "no-preset";
-#endif
-#if defined(__clang__)
-  s += " clang-" + std::to_string(__clang_major__);
-#elif defined(__GNUC__)
-  s += " gcc-" + std::to_string(__GNUC__);
-#endif
-#if defined(__AVX512F__)
-  s += " avx512";
-#elif defined(__AVX2__)
-  s += " avx2";
-#elif defined(__AVX__)
-  s += " avx";
-#elif defined(__SSE2__)
-  s += " sse2";
-#else
-  s += " generic";
-#endif
-#if defined(__FMA__)
-  s += "+fma";
-#endif
-  return s;
-}
 
 /// Reflected random walk of n steps in [-1, 1]^3 with step `step` (chain-like input; two such
 /// chains are intertwined in the same box).
@@ -173,7 +141,7 @@ double plain_gli(const double* a, const double* b, const double* c, const double
 void set_pair_rate(benchmark::State& state, double pairs_per_iteration) {
   state.counters["pairs/s"] = benchmark::Counter(
       pairs_per_iteration * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
-  state.SetLabel(build_label());
+  state.SetLabel(topocoords_bench::build_label());
 }
 
 template <class S>
@@ -479,7 +447,7 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) {
     return 1;
   }
-  benchmark::AddCustomContext("topocoords_build", build_label());
+  benchmark::AddCustomContext("topocoords_build", topocoords_bench::build_label());
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   return 0;
