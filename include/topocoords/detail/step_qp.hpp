@@ -556,7 +556,7 @@ class StepQpAssembly {
         Scalar bound = std::max(backed_off, std::abs(t));
         if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(std::abs(t), backed_off));
         if (settings.drop_inactive_rows && step < inf && tightening == Scalar(0) &&
-            std::abs(t) + (pair.dT_dq.cols() == 0 ? Scalar(0) : reach(pair.dT_dq.row(k), step)) < backed_off) {
+            std::abs(t) + reach(pair.dT_dq, k, step) < backed_off) {
           p.l(row) = -inf;  // a free row: C keeps finite stale values, never read
           p.u(row) = inf;
           ++dropped_rows_;
@@ -652,6 +652,13 @@ class StepQpAssembly {
   template <class Row>
   static Scalar reach(const Row& row, Scalar max_step) {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
+  }
+  /// reach() of row k of M, entry by entry: no block of M is formed, so a matrix without columns
+  /// (a pair of constant chains) is 0, not a row view into null data.
+  static Scalar reach(const Matrix<Scalar>& M, Index k, Scalar max_step) {
+    Scalar sum(0);
+    for (Index j = 0; j < M.cols(); ++j) sum += std::abs(M(k, j));
+    return sum * max_step * Scalar(1.01);
   }
 
   /// Joint limits, the trust region and the step limits on dq (the tightest of the three); a
