@@ -8,3 +8,9 @@ foreach(_src IN LISTS _tc_example_sources)
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 endforeach()
+
+# engine_integration also runs every frame through the Ipopt adapter when it exists.
+if(TARGET topocoords::ipopt AND TARGET engine_integration)
+  target_link_libraries(engine_integration PRIVATE topocoords::ipopt)
+  target_compile_definitions(engine_integration PRIVATE TOPOCOORDS_EXAMPLE_HAVE_IPOPT=1)
+endif()
