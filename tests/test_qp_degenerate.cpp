@@ -25,6 +25,8 @@ using topocoords::QpSettings;
 using topocoords::QpSide;
 using topocoords::QpStart;
 using topocoords::QpStatus;
+using topocoords_test::corrupted_random_qp;
+using topocoords_test::iteration_cap_shape;
 using topocoords_test::add_row;
 using topocoords_test::BruteForceQpSolver;
 using topocoords_test::identity_problem;
@@ -199,32 +201,10 @@ TEST_CASE("qp: malformed input returns a status", "[qp][bad-input]") {
 
 TEST_CASE("qp: random garbage never crashes, never throws, never gives a wrong Solved", "[qp][bad-input]") {
   std::mt19937_64 rng(4321);
-  std::normal_distribution<double> gauss(0, 1);
   DualActiveSetSolver<double> solver;
-  const double specials[] = {kNaN, kInf, -kInf, 0.0, 1e300, -1e300, 1e-300};
   int statuses[5] = {0, 0, 0, 0, 0};
   for (int trial = 0; trial < 400; ++trial) {
-    RandomQpShape shape;
-    shape.n = 1 + static_cast<int>(rng() % 8);
-    shape.mi = static_cast<int>(rng() % 10);
-    shape.me = static_cast<int>(rng() % 3);
-    shape.bounds = trial % 2 == 0;
-    auto p = random_qp<double>(rng, shape);
-    // corrupt a few entries anywhere
-    const int hits = 1 + static_cast<int>(rng() % 3);
-    for (int h = 0; h < hits; ++h) {
-      const double v = specials[rng() % 7];
-      switch (rng() % 8) {
-        case 0: p.H(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.H.size()))) = v; break;
-        case 1: p.g(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.g.size()))) = v; break;
-        case 2: if (p.C.size()) p.C(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.C.size()))) = v; break;
-        case 3: if (p.l.size()) p.l(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.l.size()))) = v; break;
-        case 4: if (p.u.size()) p.u(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.u.size()))) = v; break;
-        case 5: if (p.A.size()) p.A(static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(p.A.size()))) = v; break;
-        case 6: p.H = -p.H; break;
-        default: if (p.lb.size()) p.lb(0) = v; break;
-      }
-    }
+    const auto p = corrupted_random_qp(rng, trial);
     QpResult<double> r;
     REQUIRE_NOTHROW(r = solver.solve(p));
     ++statuses[static_cast<int>(r.status)];
@@ -243,13 +223,7 @@ TEST_CASE("qp: the iteration cap is always honoured", "[qp][cap]") {
   std::mt19937_64 rng(808);
   DualActiveSetSolver<double> solver;
   for (int trial = 0; trial < 40; ++trial) {
-    RandomQpShape shape;
-    shape.n = 5 + static_cast<int>(rng() % 30);
-    shape.mi = 10 + static_cast<int>(rng() % 50);
-    shape.me = static_cast<int>(rng() % 3);
-    shape.bounds = trial % 2 == 0;
-    shape.spread = 6;
-    const auto p = random_qp<double>(rng, shape);
+    const auto p = random_qp<double>(rng, iteration_cap_shape(rng, trial));
     const auto full = solver.solve(p);
     REQUIRE(full.status == QpStatus::Solved);
     for (int cap = 0; cap <= full.iterations + 1; ++cap) {

@@ -105,6 +105,52 @@ topocoords::QpProblem<Scalar> random_qp(std::mt19937_64& rng, const RandomQpShap
 ///   primal           max over rows of violation / (1 + |bound| + |c| |x|)
 ///   dual, complementarity   the absolute residuals of qp_kkt_residuals divided by
 ///                    (1 + max |multiplier|) (1 + max |c| |x|)
+/// The shape of the iteration-cap sweeps (test_qp_degenerate, test_qp_ipopt): n in 5..34, mi in
+/// 10..59, me in 0..2, simple bounds on even trials, the unconstrained minimiser 6 away (many
+/// active rows, so many iterations); draws in this order.
+template <class Rng>
+RandomQpShape iteration_cap_shape(Rng& rng, int trial) {
+  RandomQpShape shape;
+  shape.n = 5 + static_cast<int>(rng() % 30);
+  shape.mi = 10 + static_cast<int>(rng() % 50);
+  shape.me = static_cast<int>(rng() % 3);
+  shape.bounds = trial % 2 == 0;
+  shape.spread = 6;
+  return shape;
+}
+
+/// The bad-input sweeps' problem (test_qp_degenerate, test_qp_ipopt): a random QP with n in 1..8,
+/// mi in 0..9, me in 0..2 (simple bounds on even trials), then 1 to 3 hits, each overwriting an
+/// entry of H, g, C, l, u, A or lb with NaN, +-inf, 0, +-1e300 or 1e-300, or negating H.
+inline topocoords::QpProblem<double> corrupted_random_qp(std::mt19937_64& rng, int trial) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const double specials[] = {std::numeric_limits<double>::quiet_NaN(), inf, -inf, 0.0, 1e300, -1e300, 1e-300};
+  RandomQpShape shape;
+  shape.n = 1 + static_cast<int>(rng() % 8);
+  shape.mi = static_cast<int>(rng() % 10);
+  shape.me = static_cast<int>(rng() % 3);
+  shape.bounds = trial % 2 == 0;
+  auto p = random_qp<double>(rng, shape);
+  auto pick = [&rng](Eigen::Index size) {
+    return static_cast<Eigen::Index>(rng() % static_cast<std::uint64_t>(size));
+  };
+  const int hits = 1 + static_cast<int>(rng() % 3);
+  for (int h = 0; h < hits; ++h) {
+    const double v = specials[rng() % 7];
+    switch (rng() % 8) {
+      case 0: p.H(pick(p.H.size())) = v; break;
+      case 1: p.g(pick(p.g.size())) = v; break;
+      case 2: if (p.C.size()) p.C(pick(p.C.size())) = v; break;
+      case 3: if (p.l.size()) p.l(pick(p.l.size())) = v; break;
+      case 4: if (p.u.size()) p.u(pick(p.u.size())) = v; break;
+      case 5: if (p.A.size()) p.A(pick(p.A.size())) = v; break;
+      case 6: p.H = -p.H; break;
+      default: if (p.lb.size()) p.lb(0) = v; break;
+    }
+  }
+  return p;
+}
+
 template <class Scalar>
 struct RelativeKkt {
   double stationarity = 0, primal = 0, dual = 0, complementarity = 0;
