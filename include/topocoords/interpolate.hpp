@@ -21,6 +21,11 @@
 // The keyframes' coordinates come from the caller's kinematics: topology_coordinates(T) of the
 // writhe matrix of each controlled pair at the keyframe's q (the step's writhe(task) after a
 // load gives T).
+//
+// Configurations on a manifold (quaternion / ball joints): the overloads with a last argument
+// `space` (configuration_space.hpp) keep the ambient q (nx) and step on the tangent (nq, the
+// step's size): q ⊕ dq after a step, r = q_end ⊖ q for the pose pull, |q_end ⊖ q|_inf for
+// settling. Default: VectorSpace (q + dq, q_end - q), bit for bit the flat helpers.
 #pragma once
 
 #include <Eigen/Core>
@@ -30,6 +35,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "topocoords/configuration_space.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/desired.hpp"
 #include "topocoords/ensure.hpp"
@@ -62,13 +68,38 @@ Eigen::Matrix<typename D0::Scalar, Eigen::Dynamic, 1> interpolate_joints(
   return ((S(1) - t) * q0 + t * q1).eval();
 }
 
+/// retract(q0, t difference(q1, q0)): the joint-space interpolation on a configuration space
+/// (configuration_space.hpp; q0, q1 ambient, nx each; for unit quaternions each joint's slerp).
+/// Sizes the space does not accept fail TOPOCOORDS_ENSURE and return an empty vector.
+template <class Scalar, class Space>
+Eigen::Matrix<Scalar, Eigen::Dynamic, 1> interpolate_joints(
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q0,
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q1, Scalar t, const Space& space) {
+  static_assert(is_configuration_space_v<Space, Scalar>,
+                "Space does not model the configuration space concept (configuration_space.hpp)");
+  using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+  const Eigen::Index nq = space.tangent_size(q0);
+  bool ok = q0.size() == q1.size() && nq >= 0 && space.tangent_size(q1) == nq;
+  TOPOCOORDS_ENSURE(ok, "interpolate_joints: q0 and q1 must be configurations of equal shape");
+  if (!ok) return Vector();
+  const Vector v = space.difference(q1, q0);
+  ok = v.size() == nq;
+  TOPOCOORDS_ENSURE(ok, "interpolate_joints: difference must return tangent_size(q) entries");
+  if (!ok) return Vector();
+  Vector q = space.retract(q0, (t * v).eval());
+  ok = q.size() == q0.size();
+  TOPOCOORDS_ENSURE(ok, "interpolate_joints: retract must return q.size() entries");
+  if (!ok) return Vector();
+  return q;
+}
+
 /// What track_keyframe_segment (or one segment of track_keyframes) did.
 template <class Scalar>
 struct SegmentResult {
-  Eigen::Matrix<Scalar, Eigen::Dynamic, 1> q;  ///< the final configuration (= q_end on success)
+  Eigen::Matrix<Scalar, Eigen::Dynamic, 1> q;  ///< the final configuration (= q_end on success; nx)
   int frames = 0;                              ///< steps taken (interpolation + settling)
   int failed_steps = 0;                        ///< steps whose status was not Solved
-  Scalar max_pose_gap = Scalar(0);             ///< |q - q_end|_inf before the final snap
+  Scalar max_pose_gap = Scalar(0);             ///< |q_end ⊖ q|_inf before the final snap
   bool ok = false;                             ///< every step ran (no InvalidInput)
   int settle_frames = 0;                       ///< of `frames`, the settling steps at t = 1
 };
@@ -80,7 +111,7 @@ struct KeyframeTrackingOptions {
   int pose_task = -1;                 ///< soft kinematic task of nq rows pulling to the keyframe, or -1
   Scalar pose_weight = Scalar(100);   ///< its weight at t = 1 (pose_weight t^2 along the segment)
   /// Extra steps at t = 1 (targets and pose pull of the keyframe) after each segment's `frames`,
-  /// taken while |q - q_end|_inf > settle_tolerance: the steps, which respect every bound, close
+  /// taken while |q_end ⊖ q|_inf > settle_tolerance: the steps, which respect every bound, close
   /// the gap that the final snap would otherwise jump (0: none, as track_keyframe_segment).
   int settle_frames = 0;
   Scalar settle_tolerance = Scalar(1e-3);
@@ -116,30 +147,50 @@ F* callback_pointer(F& f) {
 }
 inline std::nullptr_t* callback_pointer(std::nullptr_t&) { return nullptr; }
 
+/// |v|_inf, 0 for an empty v.
+template <class Derived>
+typename Derived::Scalar max_abs(const Eigen::MatrixBase<Derived>& v) {
+  using S = typename Derived::Scalar;
+  return v.size() == 0 ? S(0) : v.cwiseAbs().maxCoeff();
+}
+
 /// The segment loop shared by track_keyframe_segment and track_keyframes: options.frames steps
-/// at t = f / frames, then up to options.settle_frames steps at t = 1 until |q - q_end|_inf <=
+/// at t = f / frames, then up to options.settle_frames steps at t = 1 until |q_end ⊖ q|_inf <=
 /// options.settle_tolerance; on_step(frame, q) after each step (frame 1-based, q after the step).
 /// points_at: null (solve(q): certified on the linear prediction) or the caller's forward
-/// kinematics for solve(q, points_at) (certified on the real motion).
-template <class Scalar, class Solver, class Load, class OnStep, class PointsAt = std::nullptr_t>
+/// kinematics for solve(q, points_at) (certified on the real motion). On VectorSpace the step is
+/// solved at q (its joint limits apply to q); on any other space at the chart origin (nq zeros:
+/// the step sees the tangent only, its joint limits bound dq) and points_at gets q ⊕ dq_trial.
+template <class Scalar, class Solver, class Load, class OnStep, class Space,
+          class PointsAt = std::nullptr_t>
 SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
                                     const std::vector<int>& tasks, const SegmentEnds<Scalar>& ends,
                                     const KeyframeTrackingOptions<Scalar>& options, Load& load,
-                                    OnStep& on_step, PointsAt* points_at = nullptr) {
+                                    OnStep& on_step, const Space& space,
+                                    PointsAt* points_at = nullptr) {
+  using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+  using Index = Eigen::Index;
+  constexpr bool flat = std::is_same<Space, VectorSpace>::value;
   const auto& from = ends.from;
   const auto& to = ends.to;
   const auto& q_end = ends.q_end;
   const int frames = options.frames;
   SegmentResult<Scalar> res;
   res.q = ends.q_start;
-  const Eigen::Index nq = step.num_coordinates();
-  const bool ok = tasks.size() == from.size() && tasks.size() == to.size() &&
-                  ends.q_start.size() == nq && q_end.size() == nq && frames >= 1 &&
-                  options.settle_frames >= 0;
-  TOPOCOORDS_ENSURE(ok, "track_keyframe_segment: sizes of tasks, from, to, q must agree");
+  const Index nq = step.num_coordinates();
+  bool ok = tasks.size() == from.size() && tasks.size() == to.size() &&
+            ends.q_start.size() == q_end.size() && space.tangent_size(ends.q_start) == nq &&
+            space.tangent_size(q_end) == nq && frames >= 1 && options.settle_frames >= 0;
+  if constexpr (!flat) {
+    // The space's own outputs, checked once before anything changes.
+    ok = ok && space.difference(q_end, ends.q_start).size() == nq &&
+         space.retract(ends.q_start, Vector::Zero(nq)).size() == q_end.size();
+  }
+  TOPOCOORDS_ENSURE(ok, "track_keyframe_segment: sizes of tasks, from, to must agree; q_start "
+                        "and q_end of one shape with tangent_size(q) == nq, difference nq and "
+                        "retract q.size() entries");
   if (!ok) return res;
-  using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
-  using Index = Eigen::Index;
   const Matrix I = Matrix::Identity(nq, nq);
   // The keyframes' residuals against eq. (4)'s matrices of their own coordinates.
   const bool use_matrices = ends.from_T != nullptr && ends.to_T != nullptr;
@@ -151,10 +202,17 @@ SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
       residual_to.push_back((*ends.to_T)[k] - desired_writhe_matrix<Scalar>(n1, n2, to[k]));
     }
   }
+  const Vector chart_origin = flat ? Vector() : Vector::Zero(nq);
+  Vector gap;  // q_end ⊖ q off VectorSpace
   res.ok = true;
   for (int f = 1; f <= frames + options.settle_frames; ++f) {
     const bool settling = f > frames;
-    if (settling && (res.q - q_end).cwiseAbs().maxCoeff() <= options.settle_tolerance) break;
+    if constexpr (flat) {
+      if (settling && max_abs(res.q - q_end) <= options.settle_tolerance) break;
+    } else {
+      if (settling || options.pose_task >= 0) gap = space.difference(q_end, res.q);
+      if (settling && max_abs(gap) <= options.settle_tolerance) break;
+    }
     const Scalar t = settling ? Scalar(1) : static_cast<Scalar>(f) / static_cast<Scalar>(frames);
     load(res.q);
     for (std::size_t k = 0; k < tasks.size(); ++k) {
@@ -172,14 +230,24 @@ SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
     }
     if (options.pose_task >= 0) {
       step.set_weight(options.pose_task, options.pose_weight * t * t);
-      step.set_kinematic_rows(options.pose_task, I, q_end - res.q);
+      if constexpr (flat) {
+        step.set_kinematic_rows(options.pose_task, I, q_end - res.q);
+      } else {
+        step.set_kinematic_rows(options.pose_task, I, gap);  // a wrong size: InvalidInput
+      }
     }
-    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>* dq = nullptr;
+    const Vector* dq = nullptr;
     if constexpr (std::is_same<PointsAt, std::nullptr_t>::value) {
       static_cast<void>(points_at);
-      dq = &step.solve(res.q);
-    } else {
+      dq = flat ? &step.solve(res.q) : &step.solve(chart_origin);
+    } else if constexpr (flat) {
       dq = &step.solve(res.q, *points_at);
+    } else {
+      const Vector& q_now = res.q;
+      auto points_on_space = [&space, &q_now, points_at](const Vector& dq_trial, auto& points) {
+        (*points_at)(static_cast<const Vector&>(space.retract(q_now, dq_trial)), points);
+      };
+      dq = &step.solve(chart_origin, points_on_space);
     }
     ++res.frames;
     if (settling) ++res.settle_frames;
@@ -189,14 +257,28 @@ SegmentResult<Scalar> track_segment(TopologyStep<Scalar, Solver>& step,
       return res;
     }
     if (st != StepStatus::Solved) ++res.failed_steps;
-    res.q += *dq;
+    if constexpr (flat) {
+      res.q += *dq;
+    } else {
+      Vector next = space.retract(res.q, *dq);
+      const bool shaped = next.size() == res.q.size();
+      TOPOCOORDS_ENSURE(shaped, "track_keyframe_segment: retract must return q.size() entries");
+      if (!shaped) {
+        res.ok = false;
+        return res;
+      }
+      res.q = std::move(next);
+    }
     on_step(res.frames, res.q);
   }
-  res.max_pose_gap = (res.q - q_end).cwiseAbs().maxCoeff();
+  if constexpr (flat) {
+    res.max_pose_gap = max_abs(res.q - q_end);
+  } else {
+    res.max_pose_gap = max_abs(space.difference(q_end, res.q));
+  }
   res.q = q_end;
   return res;
 }
-
 }  // namespace detail
 
 /// One segment from configuration q (at keyframe coordinates `from[k]` for pair task
@@ -217,6 +299,24 @@ SegmentResult<Scalar> track_keyframe_segment(
     const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start,
     const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load&& load,
     int pose_task = -1, Scalar pose_weight = Scalar(100)) {
+  return track_keyframe_segment(step, tasks, from, to, q_start, q_end, frames, load, pose_task,
+                                pose_weight, VectorSpace());
+}
+
+/// track_keyframe_segment on a configuration space (configuration_space.hpp): q_start, q_end
+/// and the q that load receives are ambient (nx, space.tangent_size(q) == the step's nq); the
+/// pose pull is K = I (nq x nq), r = q_end ⊖ q; each step's dq moves q to q ⊕ dq. Sizes that do
+/// not agree fail TOPOCOORDS_ENSURE and return ok = false, q = q_start, no step taken.
+template <class Scalar, class Solver, class Load, class Space>
+SegmentResult<Scalar> track_keyframe_segment(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<TopologyCoordinates<Scalar>>& from,
+    const std::vector<TopologyCoordinates<Scalar>>& to,
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_start,
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q_end, int frames, Load&& load, int pose_task,
+    Scalar pose_weight, const Space& space) {
+  static_assert(is_configuration_space_v<Space, Scalar>,
+                "Space does not model the configuration space concept (configuration_space.hpp)");
   auto no_op = [](int, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>&) {};
   KeyframeTrackingOptions<Scalar> options;
   options.frames = frames;
@@ -224,9 +324,8 @@ SegmentResult<Scalar> track_keyframe_segment(
   options.pose_weight = pose_weight;
   options.settle_tolerance = Scalar(0);
   const detail::SegmentEnds<Scalar> ends{from, to, q_start, q_end};
-  return detail::track_segment(step, tasks, ends, options, load, no_op);
+  return detail::track_segment(step, tasks, ends, options, load, no_op, space);
 }
-
 
 /// A keyframe sequence: K >= 2 joint vectors `keyframes` (nq each) and their coordinates,
 /// `coordinates[k][j]` the topology coordinates of pair task tasks[j] at keyframes[k] (the
@@ -257,11 +356,43 @@ std::vector<SegmentResult<Scalar>> track_keyframes(
     const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
     const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
     const KeyframeTrackingOptions<Scalar>& options, OnFrame&& on_frame, PointsAt&& points_at) {
+  return track_keyframes(step, tasks, keyframes, coordinates, load, options, on_frame, points_at,
+                         VectorSpace());
+}
+
+/// track_keyframes on a configuration space (configuration_space.hpp): the keyframes, the q of
+/// load, on_frame and points_at, and SegmentResult::q are ambient (nx entries, with
+/// space.tangent_size(q) == the step's nq); the steps' dq is a tangent vector (nq) applied as
+/// q ⊕ dq, the pose pull is r = q_end ⊖ q, settling ends at |q_end ⊖ q|_inf <= settle_tolerance
+/// and each segment ends at q = q_end exactly. points_at may be nullptr (solve at the linear
+/// prediction). Keyframes of different sizes, a tangent_size other than nq, or a space whose
+/// difference / retract return other sizes fail TOPOCOORDS_ENSURE and return no result, before
+/// any call of load or the step.
+template <class Scalar, class Solver, class Load, class OnFrame, class PointsAt, class Space>
+std::vector<SegmentResult<Scalar>> track_keyframes(
+    TopologyStep<Scalar, Solver>& step, const std::vector<int>& tasks,
+    const std::vector<Eigen::Matrix<Scalar, Eigen::Dynamic, 1>>& keyframes,
+    const std::vector<std::vector<TopologyCoordinates<Scalar>>>& coordinates, Load&& load,
+    const KeyframeTrackingOptions<Scalar>& options, OnFrame&& on_frame, PointsAt&& points_at,
+    const Space& space) {
+  static_assert(is_configuration_space_v<Space, Scalar>,
+                "Space does not model the configuration space concept (configuration_space.hpp)");
+  using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
   std::vector<SegmentResult<Scalar>> results;
+  const Eigen::Index nq = step.num_coordinates();
   bool ok = keyframes.size() >= 2 && coordinates.size() == keyframes.size() &&
             options.frames >= 1 && options.settle_frames >= 0;
   for (const auto& c : coordinates) ok = ok && c.size() == tasks.size();
-  for (const auto& q : keyframes) ok = ok && q.size() == step.num_coordinates();
+  for (const auto& q : keyframes) {
+    ok = ok && q.size() == keyframes.front().size() && space.tangent_size(q) == nq;
+  }
+  if constexpr (!std::is_same<Space, VectorSpace>::value) {
+    // The space's own outputs, checked before anything changes.
+    ok = ok && space.retract(keyframes.front(), Vector::Zero(nq)).size() == keyframes.front().size();
+    for (std::size_t k = 0; ok && k + 1 < keyframes.size(); ++k) {
+      ok = space.difference(keyframes[k + 1], keyframes[k]).size() == nq;
+    }
+  }
   const auto& KM = options.keyframe_matrices;
   const bool use_matrices = !KM.empty();
   if (use_matrices) {
@@ -274,20 +405,19 @@ std::vector<SegmentResult<Scalar>> track_keyframes(
       }
     }
   }
-  TOPOCOORDS_ENSURE(ok, "track_keyframes: >= 2 keyframes of nq entries, one coordinate (and, if "
-                        "given, one writhe matrix of equal shape) per task and keyframe, "
-                        "frames >= 1, settle_frames >= 0");
+  TOPOCOORDS_ENSURE(ok, "track_keyframes: >= 2 keyframes of one size with tangent_size(q) == nq "
+                        "(VectorSpace: nq entries), one coordinate (and, if given, one writhe "
+                        "matrix of equal shape) per task and keyframe, frames >= 1, "
+                        "settle_frames >= 0");
   if (!ok) return results;
   results.reserve(keyframes.size() - 1);
   for (std::size_t k = 0; k + 1 < keyframes.size(); ++k) {
     const int segment = static_cast<int>(k);
-    auto on_step = [&on_frame, segment](int f, const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& q) {
-      on_frame(segment, f, q);
-    };
+    auto on_step = [&on_frame, segment](int f, const Vector& q) { on_frame(segment, f, q); };
     const detail::SegmentEnds<Scalar> ends{coordinates[k], coordinates[k + 1], keyframes[k],
                                            keyframes[k + 1], use_matrices ? &KM[k] : nullptr,
                                            use_matrices ? &KM[k + 1] : nullptr};
-    results.push_back(detail::track_segment(step, tasks, ends, options, load, on_step,
+    results.push_back(detail::track_segment(step, tasks, ends, options, load, on_step, space,
                                             detail::callback_pointer(points_at)));
     if (!results.back().ok) break;
   }

@@ -13,6 +13,8 @@
 //   kinematics.hpp   kinematic trees, forward kinematics, point chains, their Jacobians
 //   kinematics/models.hpp  ready-made trees: serial body, humanoid, octopus
 //   step.hpp         TopologyStep: one frame of eq. (9) through any QP solver
+//   configuration_space.hpp  VectorSpace and the concept of a configuration on a manifold
+//                    (retract q ⊕ dq, difference q_b ⊖ q_a) for the keyframe helpers
 //   interpolate.hpp  keyframe interpolation in topology space
 //   loops.hpp        LoopSequence: a chain through a sequence of loops (eq. 10)
 #pragma once
@@ -31,5 +33,6 @@
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
+#include "topocoords/configuration_space.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/loops.hpp"
