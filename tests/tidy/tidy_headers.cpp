@@ -25,6 +25,15 @@ S kernel_calls(const Points<S>& a, const Points<S>& b) {
          blocks.g.sum() + topocoords::linking_number(a, b);
 }
 
+/// VectorSpace's functions in a type of its own: the keyframe helpers' generic path.
+template <class S>
+struct FlatSpace {
+  using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+  static Eigen::Index tangent_size(const Vector& x) { return x.size(); }
+  static Vector retract(const Vector& x, const Vector& dx) { return x + dx; }
+  static Vector difference(const Vector& b, const Vector& a) { return b - a; }
+};
+
 template <class S>
 S step_calls() {
   const topocoords::KinematicTree<S> tree = topocoords::make_humanoid<S>();
@@ -67,6 +76,10 @@ S step_calls() {
       topocoords::TopologyCoordinates<S>{S(0.3), S(0), Eigen::Matrix<S, 2, 1>::Zero()}};
   const auto segment = topocoords::track_keyframe_segment(step, {track}, from, to, q, q, 2, load);
   total += segment.q.sum();
+  // The generic configuration-space path (FlatSpace is not VectorSpace).
+  const auto on_space = topocoords::track_keyframe_segment(step, {track}, from, to, q, q, 2, load,
+                                                           -1, S(100), FlatSpace<S>());
+  total += on_space.q.sum() + topocoords::interpolate_joints(q, q, S(0.5), FlatSpace<S>()).sum();
 
   const int ring = step.add_constant_chain(5);
   topocoords::LoopSequence<topocoords::TopologyStep<S>> loops(step, a, {ring});
