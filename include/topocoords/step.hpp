@@ -2,11 +2,12 @@
 //
 // TopologyStep takes this frame's chains (points P, 3 x N, and point Jacobians dP/dq) and a list
 // of tasks — pair tracking (eq. 9), guard pairs, total-writhe tracking (eq. 10), bundles
-// (eq. 11), writhe bounds, kinematic rows, joint limits — builds one QP and solves it with any
-// solver of the concept in qp.hpp. It returns dq; the caller applies it (q += dq) and sets the
-// next frame's chains. solve() reads as: evaluate (writhe matrices, Jacobians, far-pair rule)
-// -> assemble (detail/step_qp.hpp) -> solve -> fallbacks (hard rows relaxed, skipped pairs put
-// back) -> report. docs/step.md has the formulation, the rows, the statuses and the frame loop.
+// (eq. 11), writhe bounds, self pairs (a chain against itself), kinematic rows, joint limits —
+// builds one QP and solves it with any solver of the concept in qp.hpp. It returns dq; the caller
+// applies it (q += dq) and sets the next frame's chains. solve() reads as: evaluate (writhe
+// matrices, Jacobians, far-pair rule) -> assemble (detail/step_qp.hpp) -> solve -> fallbacks
+// (hard rows relaxed, skipped pairs put back) -> report. docs/step.md has the formulation, the
+// rows, the statuses and the frame loop.
 //
 // Bad input is a status (InvalidInput, dq = 0, the caller's state untouched); invalid chain or
 // task indices are programming errors (TOPOCOORDS_ENSURE; the call then does nothing). After the
@@ -105,10 +106,13 @@ class TopologyStep {
   }
   /// Opt a pair of chains out of (enabled = false) or back into the distance guard. Every pair
   /// that a task names is guarded by default; a pair no task names gets a guard pair (the eq. (7)
-  /// penetration rows and the distance rows) when enabled is true.
+  /// penetration rows and the distance rows) when enabled is true. a == b: the chain against
+  /// itself, its segment pairs |i - j| >= 2 (a chain of >= 3 segments with coordinates; a self
+  /// pair no task names gets the distance rows only, no task index).
   void set_distance_guard(int a, int b, bool enabled) {
-    const bool ok = valid_chain(a) && valid_chain(b) && a != b;
-    TOPOCOORDS_ENSURE(ok, "set_distance_guard: two different chains");
+    const bool ok = valid_chain(a) && valid_chain(b) && (a != b || self_pair_ok(a));
+    TOPOCOORDS_ENSURE(ok, "set_distance_guard: two different chains, or one chain of >= 3 "
+                          "segments with coordinates");
     if (!ok) return;
     bool found = false;
     for (Pair& p : model_.pairs) {
@@ -117,7 +121,13 @@ class TopologyStep {
         found = true;
       }
     }
-    if (!found && enabled) add_guard_pair(a, b);
+    if (!found && enabled) {
+      if (a == b) {
+        new_pair(a, a, PairKind::WritheSumOnly, Scalar(0), false);
+      } else {
+        add_guard_pair(a, b);
+      }
+    }
     invalidate();
   }
   /// Whether the distance guard applies to chains a and b at the next solve().
@@ -157,7 +167,8 @@ class TopologyStep {
   // Tasks.
 
   /// Track a target writhe matrix between chains a and b (weight w_k of eq. (9)'s delta term;
-  /// the paper's weight is 1). bounded: also bound |T + J_T dq| <= s on this pair.
+  /// the paper's weight is 1). bounded: also bound |T + J_T dq| <= s on this pair. Two different
+  /// chains: a chain with itself has no pair tracking (add_self_writhe_tracking tracks its sum).
   int add_pair_tracking(int a, int b, Scalar weight = Scalar(1), bool bounded = true) {
     return add_pair(a, b, PairKind::Tracking, weight, bounded);
   }
@@ -187,7 +198,8 @@ class TopologyStep {
   /// Total-writhe tracking (eq. (10) for one loop, eq. (11) for a bundle's mean): one soft row
   ///   weight (sum_k c_k w(a_k, b_k) + sum_k c_k dw_k/dq dq - target)^2,
   /// w(a, b) = sum_ij T_ij of writhe_matrix(P_a, P_b) (symmetric in a, b). Set the target with
-  /// set_writhe_target before the first solve; set_weight(task, 0) switches the row off.
+  /// set_writhe_target before the first solve; set_weight(task, 0) switches the row off. Pairs
+  /// of two different chains (a chain with itself: add_self_writhe_tracking).
   int add_writhe_tracking(const std::vector<std::pair<int, int>>& pairs,
                           const std::vector<Scalar>& coefficients, Scalar weight = Scalar(1)) {
     bool ok = !pairs.empty() && pairs.size() == coefficients.size() && weight >= Scalar(0);
@@ -198,16 +210,23 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "add_writhe_tracking: pairs of two different chains, one finite "
                           "coefficient each, weight >= 0");
     if (!ok) return -1;
-    WritheTask w;
-    w.terms.reserve(pairs.size());
-    for (std::size_t k = 0; k < pairs.size(); ++k) {
-      const int pr = sum_pair(pairs[k].first, pairs[k].second);
-      pair(pr).sum_tracked = true;
-      w.terms.emplace_back(pr, coefficients[k]);
-    }
-    w.weight = weight;
-    model_.writhe_tasks.push_back(std::move(w));
-    return add_task(TaskKind::Writhe, static_cast<int>(model_.writhe_tasks.size()) - 1);
+    return add_writhe_task(pairs, coefficients, weight);
+  }
+  /// Self-writhe tracking of chain c (a rope, a tail, one long limb tangled with itself): one
+  /// soft row weight (w_self + dw_self/dq dq - target)^2 with
+  ///   w_self = sum_{i < j - 1} T_ij,   T = self_writhe_matrix(P_c)   (eq. (1), (2)),
+  /// each non-neighbouring segment pair once (half of self_writhe(P_c), which counts both
+  /// triangles; neighbours share a point and are never a pair). dw_self/dq (1 x nq) is the sum
+  /// of the self-writhe gradients through J_c on both segments of each entry. The chain needs
+  /// >= 3 segments and coordinates (not a constant chain); the self pair is distance-guarded
+  /// unless set_distance_guard(c, c, false) follows. set_writhe_target / writhe_value /
+  /// set_weight as for add_writhe_tracking.
+  int add_self_writhe_tracking(int c, Scalar weight = Scalar(1)) {
+    const bool ok = valid_chain(c) && self_pair_ok(c) && weight >= Scalar(0);
+    TOPOCOORDS_ENSURE(ok, "add_self_writhe_tracking: a chain of >= 3 segments with coordinates "
+                          "and a weight >= 0");
+    if (!ok) return -1;
+    return add_writhe_task({{c, c}}, {Scalar(1)}, weight);
   }
   /// The target of a writhe tracking task (finite; a NaN target makes solve() InvalidInput).
   void set_writhe_target(int task, Scalar target) {
@@ -218,10 +237,14 @@ class TopologyStep {
   }
   /// Tangle avoidance (section 3.3): the two-sided QP row |w(a, b) + dw| <= max(limit, |w(a, b)|)
   /// (relaxed like the penetration bound, so dq = 0 stays feasible when |w| already exceeds
-  /// limit: it may shrink, not grow). The pair is subject to the far-pair rule.
+  /// limit: it may shrink, not grow). The pair is subject to the far-pair rule. a == b bounds
+  /// the self-writhe w_self of add_self_writhe_tracking (a chain of >= 3 segments with
+  /// coordinates; never skipped by the far-pair rule), certified on actual values alike.
   int add_writhe_bound(int a, int b, Scalar limit = Scalar(0.5)) {
-    const bool ok = valid_chain(a) && valid_chain(b) && a != b && limit >= Scalar(0);
-    TOPOCOORDS_ENSURE(ok, "add_writhe_bound: two different chains and a limit >= 0");
+    const bool ok = valid_chain(a) && valid_chain(b) && (a != b || self_pair_ok(a)) &&
+                    limit >= Scalar(0);
+    TOPOCOORDS_ENSURE(ok, "add_writhe_bound: two different chains, or one chain of >= 3 "
+                          "segments with coordinates, and a limit >= 0");
     if (!ok) return -1;
     WritheBound wb;
     wb.pair = sum_pair(a, b);
@@ -254,8 +277,9 @@ class TopologyStep {
     return mean;
   }
   /// The value of a task at the last solve(), from that frame's points (before dq): a writhe
-  /// tracking task's sum_k c_k w_k, a writhe bound's w(a, b), a pair task's sum of T. NaN before
-  /// the first solve and for kinematic tasks; 0 for a pair skipped by the far-pair rule.
+  /// tracking task's sum_k c_k w_k, a writhe bound's w(a, b) (w_self for a == b), a pair task's
+  /// sum of T. NaN before the first solve and for kinematic tasks; 0 for a pair skipped by the
+  /// far-pair rule.
   Scalar writhe_value(int task) const {
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     if (!check_task(task)) return nan;
@@ -522,6 +546,12 @@ class TopologyStep {
     TOPOCOORDS_ENSURE(ok, "TopologyStep: no such chain");
     return ok;
   }
+  /// Whether chain c (valid) can form a self pair: >= 3 segments (a non-neighbouring segment
+  /// pair exists) and coordinates (a constant chain cannot change its own shape).
+  bool self_pair_ok(int c) const {
+    const Chain& ch = model_.chains[static_cast<std::size_t>(c)];
+    return ch.num_points >= 4 && !ch.columns.empty();
+  }
   bool check_task(int t) const {
     const bool ok = t >= 0 && static_cast<std::size_t>(t) < tasks_.size();
     TOPOCOORDS_ENSURE(ok, "TopologyStep: no such task");
@@ -550,11 +580,12 @@ class TopologyStep {
     return pair(task_of(task).index);
   }
 
-  /// A new pair of chains a, b (n_a x n_b writhe matrix).
+  /// A new pair of chains a, b (n_a x n_b writhe matrix; a == b: a self pair).
   int new_pair(int a, int b, PairKind kind, Scalar weight, bool bounded) {
     Pair p;
     p.a = a;
     p.b = b;
+    p.self = a == b;
     p.kind = kind;
     p.weight = weight;
     p.bounded = bounded;
@@ -572,11 +603,27 @@ class TopologyStep {
     return k;
   }
 
+  /// The writhe task of terms (a_k, b_k, c_k), checked by the caller.
+  int add_writhe_task(const std::vector<std::pair<int, int>>& pairs,
+                      const std::vector<Scalar>& coefficients, Scalar weight) {
+    WritheTask w;
+    w.terms.reserve(pairs.size());
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+      const int pr = sum_pair(pairs[k].first, pairs[k].second);
+      pair(pr).sum_tracked = true;
+      w.terms.emplace_back(pr, coefficients[k]);
+    }
+    w.weight = weight;
+    model_.writhe_tasks.push_back(std::move(w));
+    return add_task(TaskKind::Writhe, static_cast<int>(model_.writhe_tasks.size()) - 1);
+  }
   /// One writhe matrix per pair of chains: a guard on chains that already form a pair (either
   /// order) bounds that pair; a tracking task upgrades an untracked pair of the same order.
   int add_pair(int a, int b, PairKind kind, Scalar weight, bool bounded) {
     const bool ok = valid_chain(a) && valid_chain(b) && a != b && weight >= Scalar(0);
-    TOPOCOORDS_ENSURE(ok, "add_pair: two different chains and a weight >= 0");
+    TOPOCOORDS_ENSURE(ok, "add_pair: two different chains and a weight >= 0 (a chain with "
+                          "itself: add_self_writhe_tracking, add_writhe_bound(c, c), "
+                          "set_distance_guard(c, c, true))");
     if (!ok) return -1;
     const bool guard = kind == PairKind::Guard;
     int k = -1;
@@ -667,7 +714,7 @@ class TopologyStep {
       p.skipped = false;
       p.bound_tightening = Scalar(0);
       if (p.bounded) p.penetration_tightening.setZero();
-      if (far_rule && p.kind != PairKind::Tracking && !p.sum_tracked) {
+      if (far_rule && p.kind != PairKind::Tracking && !p.sum_tracked && !p.self) {
         p.box_distance = chain_box_distance(chain(p.a).points, chain(p.b).points);
         p.skipped = p.box_distance > settings_.far_distance;
       }
@@ -689,7 +736,8 @@ class TopologyStep {
   void classify_guard(Pair& p) {
     if (!p.distance_guard) return;
     const auto lim = detail::step_qp::guard_limits(model_, p, settings_);
-    report_.contacts_at_start += detail::step_guard::classify(chain(p.a).points, chain(p.b).points, lim, p.guard);
+    report_.contacts_at_start +=
+        detail::step_guard::classify(chain(p.a).points, chain(p.b).points, lim, p.self, p.guard);
     report_.min_gap = std::min(report_.min_gap, p.guard.min_gap);
   }
 
@@ -861,7 +909,11 @@ class TopologyStep {
       if (p.skipped || !(p.bounded || p.needs_sum)) continue;
       const Chain& A = chain(p.a);
       const Chain& B = chain(p.b);
-      writhe_matrix_into(A.trial_points, B.trial_points, p.trial_T, writhe_workspace_);
+      if (p.self) {
+        self_writhe_matrix_into(A.trial_points, p.trial_T, writhe_workspace_);
+      } else {
+        writhe_matrix_into(A.trial_points, B.trial_points, p.trial_T, writhe_workspace_);
+      }
       if (!p.bounded) continue;
       const Scalar contact = chain(p.a).radius + chain(p.b).radius;
       for (Index k = 0; k < p.n1 * p.n2; ++k) {
@@ -883,7 +935,7 @@ class TopologyStep {
     for (const WritheBound& wb : model_.writhe_bounds) {
       Pair& p = pair(wb.pair);
       if (p.skipped) continue;
-      const Scalar w0 = std::abs(p.w), w1 = std::abs(p.trial_T.sum());
+      const Scalar w0 = std::abs(p.w), w1 = std::abs(p.writhe_sum(p.trial_T));
       const Scalar allowed = w0 > wb.limit ? w0 + Scalar(1e-9) : wb.limit;
       worst_bound = std::max(worst_bound, w1 - allowed);
       if (!(w1 <= allowed)) {
@@ -953,7 +1005,10 @@ class TopologyStep {
         // far_distance, so base is its threshold
         const auto state = p.skipped ? detail::step_guard::SegmentPairState::Far
                                      : p.guard.state[static_cast<std::size_t>(k)];
-        if (state == detail::step_guard::SegmentPairState::Adjacent) continue;
+        if (state == detail::step_guard::SegmentPairState::Adjacent ||
+            state == detail::step_guard::SegmentPairState::Mirror) {
+          continue;
+        }
         if (p.skipped && (A.points.col(i) == B.points.col(j) || A.points.col(i) == B.points.col(j + 1) ||
                           A.points.col(i + 1) == B.points.col(j) || A.points.col(i + 1) == B.points.col(j + 1))) {
           continue;

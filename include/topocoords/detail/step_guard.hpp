@@ -9,8 +9,9 @@
 // n = (x - y) / d:  grad d . J dq = n . ((1-s) J a_i + s J a_i+1 - (1-t) J b_j - t J b_j+1) dq.
 // Where d < d_safe already the row becomes "not closer" (lower bound 0); where the capsules are in
 // contact (d < r_a + r_b) the objective also asks for the separation xi (d_safe - d) (a linear
-// term: the rows stay feasible at dq = 0). Segment pairs that share an endpoint are not guarded.
-// Not part of the public API.
+// term: the rows stay feasible at dq = 0). Segment pairs that share an endpoint are not guarded;
+// for a chain with itself (a self pair) neither are neighbours |i - j| <= 1, and each segment pair
+// is guarded once, as (i, j) with i < j - 1. Not part of the public API.
 #pragma once
 
 #include <Eigen/Core>
@@ -33,7 +34,8 @@ using Index = Eigen::Index;
 enum class SegmentPairState : unsigned char {
   Far,       // no row: its distance (or a lower bound of it) is beyond the activation distance
   Row,       // a guard row in the QP
-  Adjacent,  // the segments share an endpoint: never guarded
+  Adjacent,  // the segments share an endpoint (or are neighbours of one chain): never guarded
+  Mirror,    // a self pair's (i, j) with i > j + 1: the segment pair is guarded as (j, i)
 };
 
 /// The guard's per-pair state, sized n1 n2 (entry k = i + n1 j, as the writhe matrix).
@@ -124,10 +126,11 @@ struct GuardLimits {
 
 /// Classifies every segment pair of chains A (3 x N1 points) and B, computes the distances of
 /// the candidates and the rows' geometry. Returns the number of segment pairs in contact.
+/// self: B is A (a self pair); entries with i >= j - 1 are Adjacent (|i - j| <= 1) or Mirror.
 template <class Scalar>
 Index classify(const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& A,
                const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& B, const GuardLimits<Scalar>& lim,
-               PairGuard<Scalar>& g) {
+               bool self, PairGuard<Scalar>& g) {
   const Index n1 = A.cols() - 1, n2 = B.cols() - 1;
   g.rows = 0;
   g.contacts = 0;
@@ -141,6 +144,10 @@ Index classify(const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& A,
       const Index k = i + n1 * j;
       const V3<Scalar> a0 = A.col(i), a1 = A.col(i + 1);
       g.tightening(k) = Scalar(0);
+      if (self && i + 1 >= j) {
+        g.state[static_cast<std::size_t>(k)] = i <= j + 1 ? SegmentPairState::Adjacent : SegmentPairState::Mirror;
+        continue;
+      }
       if (a0 == b0 || a0 == b1 || a1 == b0 || a1 == b1) {
         g.state[static_cast<std::size_t>(k)] = SegmentPairState::Adjacent;
         continue;
@@ -189,15 +196,16 @@ void activate(const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& A,
   g.st(1, k) = cp.t;
   g.normal.col(k) = guard_normal(a0, a1, b0, b1, cp, V3<Scalar>(A.rowwise().mean() - B.rowwise().mean()));
   g.lower(k) = lim.lower_bound(cp.distance);
-      g.push(k) = lim.push_out(cp.distance);
+  g.push(k) = lim.push_out(cp.distance);
   if (cp.distance < lim.contact) ++g.contacts;
 }
 
 /// Row k of the guard, over the pair's compact columns (a's then b's): n . (J_x - J_y), with
-/// J_x = (1-s) J a_i + s J a_i+1 (rows of dP_a/dq), J_y likewise on b.
+/// J_x = (1-s) J a_i + s J a_i+1 (rows of dP_a/dq), J_y likewise on b. self: Jb is Ja and the
+/// columns are the chain's once (both closest points move with the same J).
 template <class Scalar, class Out>
 void compact_row(const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& Ja,
-                 const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& Jb, Index n1,
+                 const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& Jb, Index n1, bool self,
                  const PairGuard<Scalar>& g, Index k, Out&& out) {
   const Index i = k % n1, j = k / n1;
   const Scalar s = g.st(0, k), t = g.st(1, k);
@@ -210,7 +218,11 @@ void compact_row(const Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>& Ja
   for (Index c = 0; c < Jb.cols(); ++c) {
     Scalar v(0);
     for (int x = 0; x < 3; ++x) v += n(x) * ((Scalar(1) - t) * Jb(3 * j + x, c) + t * Jb(3 * (j + 1) + x, c));
-    out(Ja.cols() + c) = -v;
+    if (self) {
+      out(c) -= v;
+    } else {
+      out(Ja.cols() + c) = -v;
+    }
   }
 }
 

@@ -5,7 +5,7 @@
 // report. Not part of the public API; docs/step.md has the formulation.
 //
 // Compact Jacobians: a chain's point Jacobian covers only its own coordinates (`columns`); a
-// pair's dT_dq covers a's columns then b's. Full-width rows (nq columns) are written only where
+// pair's dT_dq covers a's columns then b's (a self pair, a == b: the chain's columns once). Full-width rows (nq columns) are written only where
 // the QP needs them, through scatter_rows / scatter_row / scatter_column_sums.
 #pragma once
 
@@ -75,6 +75,32 @@ inline void scatter_column_sums(const Matrix<Scalar>& compact, const std::vector
     out(columns[j]) += compact.col(static_cast<Index>(j)).sum();
   }
 }
+/// The same over the rows i + n j with i < j - 1 only (compact (n n) x columns.size(), the
+/// Jacobian of a self-writhe matrix): the gradient of one triangle's sum, each non-neighbouring
+/// segment pair once.
+template <class Scalar>
+inline void scatter_triangle_column_sums(const Matrix<Scalar>& compact, Index n,
+                                         const std::vector<int>& columns, RowVector<Scalar>& out) {
+  out.setZero();
+  for (std::size_t c = 0; c < columns.size(); ++c) {
+    Scalar sum(0);
+    for (Index j = 2; j < n; ++j) {
+      for (Index i = 0; i + 1 < j; ++i) sum += compact(i + n * j, static_cast<Index>(c));
+    }
+    out(columns[c]) += sum;
+  }
+}
+/// The sum over i < j - 1 of an n x n self-writhe matrix: each non-neighbouring segment pair
+/// once (half of self_writhe, which counts both triangles).
+template <class Scalar>
+inline Scalar triangle_sum(const Matrix<Scalar>& T) {
+  const Index n = T.cols();
+  Scalar sum(0);
+  for (Index j = 2; j < n; ++j) {
+    for (Index i = 0; i + 1 < j; ++i) sum += T(i, j);
+  }
+  return sum;
+}
 
 // ----- the model of one frame -----
 
@@ -96,12 +122,15 @@ struct Chain {
 
 /// Tracking: a target writhe matrix (and, when bounded, the penetration rows). Guard: the
 /// penetration rows only. WritheSumOnly: only the total writhe sum T is used (by writhe tracking
-/// tasks or writhe bounds); no rows of its own.
+/// tasks or writhe bounds); no rows of its own. A self pair (a == b) is always WritheSumOnly.
 enum class PairKind { Tracking, Guard, WritheSumOnly };
 
 template <class Scalar>
 struct Pair {
   int a = 0, b = 0;
+  // a chain with itself (a == b): T = self_writhe_matrix (n x n, symmetric), w its sum over
+  // i < j - 1, columns the chain's once; never tracked, bounded or skipped by the far-pair rule
+  bool self = false;
   PairKind kind = PairKind::Tracking;
   Scalar weight = Scalar(1);
   bool bounded = true;  // penetration rows |T + J_T dq| <= max(s, |T|)
@@ -127,6 +156,11 @@ struct Pair {
   Matrix<Scalar> trial_T;         // the writhe matrix at trial points (certification)
   Matrix<Scalar> penetration_tightening;  // subtracted from penetration bounds by re-solves
   Scalar bound_tightening = Scalar(0);  // subtracted from a writhe bound's limit by re-solves
+
+  /// Whether T and dT_dq are needed (false only for a self pair that only the distance guard uses).
+  bool uses_writhe() const { return kind == PairKind::Tracking || bounded || needs_sum; }
+  /// The pair's w of a writhe matrix T of it: the sum of T, for a self pair one triangle's.
+  Scalar writhe_sum(const Matrix<Scalar>& M) const { return self ? triangle_sum(M) : M.sum(); }
 };
 
 template <class Scalar>
@@ -206,9 +240,9 @@ struct StepModel {
       // zero-filled: a pair skipped by the far-pair rule keeps these (finite) values
       p.T.setZero(p.n1, p.n2);
       p.predicted.setZero(p.n1, p.n2);
-      p.dT_dq.setZero(r, ca.dP_dq.cols() + cb.dP_dq.cols());
+      p.dT_dq.setZero(r, p.self ? ca.dP_dq.cols() : ca.dP_dq.cols() + cb.dP_dq.cols());
       p.columns = ca.columns;
-      p.columns.insert(p.columns.end(), cb.columns.begin(), cb.columns.end());
+      if (!p.self) p.columns.insert(p.columns.end(), cb.columns.begin(), cb.columns.end());
       p.dq_columns.setZero(static_cast<Index>(p.columns.size()));
       p.dw_dq.setZero(nq);
       p.predicted_valid = false;
@@ -248,12 +282,26 @@ struct StepModel {
 
 /// T, dT_dq (chain rule on the compact point Jacobians) and w of pair p; the largest deviation
 /// of T from last frame's prediction goes into prediction_error when that prediction is valid.
+/// A self pair: T = self_writhe_matrix (n x n), dT_dq by the shared chain rule (both segments of
+/// an entry move with the chain's J), w and dw_dq over the non-neighbouring pairs i < j - 1.
 template <class Scalar>
 inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
                           WritheWorkspace<Scalar>& writhe_workspace,
                           WritheGradients<Scalar>& gradients, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+  if (p.self) {
+    if (!p.uses_writhe()) return;  // only the distance guard: T stays 0
+    self_writhe_matrix_into(A.points, p.T, writhe_workspace);
+    if (have_prediction && p.predicted_valid) {
+      prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
+    }
+    self_writhe_matrix_gradients_into(A.points, gradients, writhe_workspace);
+    writhe_jacobian_q_shared_into(gradients, A.dP_dq, A.dP_dq, p.dT_dq);
+    p.w = triangle_sum(p.T);
+    if (p.needs_sum) scatter_triangle_column_sums(p.dT_dq, p.n1, p.columns, p.dw_dq);
+    return;
+  }
   writhe_matrix_into(A.points, B.points, p.T, writhe_workspace);
   if (have_prediction && p.predicted_valid) {
     prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
@@ -626,7 +674,7 @@ class StepQpAssembly {
         p.u(row) = inf;
         continue;
       }
-      step_guard::compact_row(A.dP_dq, B.dP_dq, pair.n1, g, k, compact_guard_row_);
+      step_guard::compact_row(A.dP_dq, B.dP_dq, pair.n1, pair.self, g, k, compact_guard_row_);
       p.C.row(row).setZero();
       for (std::size_t c = 0; c < pair.columns.size(); ++c) {
         p.C(row, pair.columns[c]) += compact_guard_row_(static_cast<Index>(c));
@@ -694,7 +742,7 @@ class StepQpAssembly {
 template <class Scalar>
 inline void predict_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq, bool solved) {
   for (Pair<Scalar>& p : model.pairs) {
-    if (p.skipped) continue;
+    if (p.skipped || !p.uses_writhe()) continue;
     Eigen::Map<Vector<Scalar>> predicted(p.predicted.data(), p.n1 * p.n2);
     gather_columns(dq, p.columns, p.dq_columns);
     predicted.noalias() = p.dT_dq * p.dq_columns;
