@@ -1,6 +1,6 @@
 // Tests of the writhe tasks of topocoords/step.hpp (section 3.3 of Ho & Komura 2009): total
 // writhe tracking (eq. (10)), writhe bounds (tangle avoidance), bundles (eq. (11)), moving
-// partners, and the far-pair rule.
+// partners, the far-pair rule, and self-writhe tasks of one chain (their gradient, bad input).
 //
 // Model: serial chains of universal joints standing along z (segment 0.1), so that twisting them
 // around each other raises their writhe. Oracles: writhe_matrix of the chains' points after
@@ -380,4 +380,149 @@ TEST_CASE("step tasks: one writhe matrix per pair of chains, whatever the order 
     CHECK_THROWS(step.set_target(g, MatX::Zero(5, 5)));  // ... and no target
   }
   CHECK((dq[0] - dq[1]).cwiseAbs().maxCoeff() <= 1e-12);
+}
+
+namespace {
+
+/// The self-writhe gradient the step uses (the writhe row of its QP, sqrt(weight) dw/dq with
+/// weight 1) against central differences of self_writhe(points(q)) / 2 in double (each
+/// non-neighbouring segment pair once); the step in Scalar on the same points and Jacobians.
+template <class Scalar>
+void check_self_writhe_gradient(unsigned seed) {
+  std::mt19937_64 rng(seed);
+  Chains sc(9, {{0, 0}});
+  const VecX q = small_q(rng, sc.nq(), 0.6);  // well bent: every segment pair contributes
+  TopologyStep<Scalar> step(sc.nq());
+  const int c = step.add_chain(sc.chains[0].size());
+  const int task = step.add_self_writhe_tracking(c);
+  sc.fk(q);
+  const P3 P = sc.points(0);
+  step.set_chain(c, P.cast<Scalar>(), sc.jac(0).cast<Scalar>());
+  step.set_writhe_target(task, Scalar(0.3));
+  step.solve(q.cast<Scalar>());
+  REQUIRE(step.report().status == StepStatus::Solved);
+  REQUIRE(step.problem().J.rows() == 1);  // the one writhe row
+  const Eigen::Matrix<Scalar, 1, Eigen::Dynamic> used = step.problem().J.row(0).head(sc.nq());
+  Eigen::RowVectorXd fd(sc.nq());
+  const double h = 1e-6;
+  for (Eigen::Index k = 0; k < sc.nq(); ++k) {
+    VecX qp = q, qm = q;
+    qp(k) += h;
+    qm(k) -= h;
+    sc.fk(qp);
+    const double wp = topocoords::self_writhe(sc.points(0)) / 2;
+    sc.fk(qm);
+    const double wm = topocoords::self_writhe(sc.points(0)) / 2;
+    fd(k) = (wp - wm) / (2 * h);
+  }
+  // central differences with h = 1e-6 are good to ~1e-10; the step's own rounding in Scalar
+  // (GLI gradients, the chain rule, the triangle's sum) to a few hundred eps
+  const double eps = static_cast<double>(std::numeric_limits<Scalar>::epsilon());
+  const double scale = 1 + fd.cwiseAbs().maxCoeff();
+  const double tol = (1e-8 + 1000 * eps) * scale;
+  const double error = (used.template cast<double>() - fd).cwiseAbs().maxCoeff();
+  const double value_error = std::abs(static_cast<double>(step.writhe_value(task)) - topocoords::self_writhe(P) / 2);
+  CAPTURE(seed, error, tol, value_error, fd.cwiseAbs().maxCoeff());
+  CHECK(error <= tol);
+  CHECK(value_error <= 100 * eps);
+  CHECK(fd.cwiseAbs().maxCoeff() > 0.01);  // not a vacuous comparison
+}
+
+}  // namespace
+
+TEST_CASE("step tasks: the self-writhe gradient of the step matches finite differences") {
+  for (unsigned seed : {21u, 22u, 23u}) {
+    check_self_writhe_gradient<double>(seed);
+    check_self_writhe_gradient<float>(seed);
+  }
+  // the convention (docs/step.md, "Self pairs"): cut at point k into pieces a, b sharing it,
+  // w_self(c) = w_self(a) + w_self(b) + w(a, b)
+  std::mt19937_64 rng(25);
+  Chains sc(9, {{0, 0}});
+  sc.fk(small_q(rng, sc.nq(), 0.6));
+  const P3 P = sc.points(0);
+  const P3 a = P.leftCols(5), b = P.rightCols(P.cols() - 4);
+  const double split = topocoords::self_writhe(a) / 2 + topocoords::self_writhe(b) / 2 + topocoords::writhe(a, b);
+  CHECK(std::abs(topocoords::self_writhe(P) / 2 - split) <= 1e-14);
+}
+
+TEST_CASE("step tasks: no allocation after warm-up with a self-writhe task, a self bound and the self guard") {
+  Chains sc(8, {{0, 0}});
+  TopologyStep<double> step(sc.nq());
+  const int c = step.add_chain(sc.chains[0].size());
+  const int w = step.add_self_writhe_tracking(c, 10.0);
+  step.add_writhe_bound(c, c, 0.3);
+  std::mt19937_64 rng(24);
+  VecX q = small_q(rng, sc.nq(), 0.3);
+  auto frame = [&]() {
+    sc.fk(q);
+    const P3 P = sc.points(0);
+    const MatX J = sc.jac(0);
+    const long before = g_new_calls;
+    step.set_chain(c, P, J);
+    step.set_writhe_target(w, 1.0);
+    q += step.solve(q);
+    return g_new_calls - before;
+  };
+  for (int f = 0; f < 3; ++f) frame();
+  long allocations = 0;
+  for (int f = 0; f < 10; ++f) allocations += frame();
+  CHECK(allocations == 0);
+  CHECK(step.report().status == StepStatus::Solved);
+}
+
+TEST_CASE("step tasks: self pairs, bad input") {
+  Chains sc(5, {{0, 0}, {0.3, 0}});
+  Chains shortc(2, {{0, 0}});  // 2 segments: no non-neighbouring segment pair
+  TopologyStep<double> step(sc.nq());
+  const int c = step.add_chain(sc.chains[0].size());
+  const int d = step.add_chain(sc.chains[1].size());
+  const int two = step.add_chain(shortc.chains[0].size());  // 3 points
+  const int fixed = step.add_constant_chain(6);
+  // refused (TOPOCOORDS_ENSURE; the test main's handler throws) and nothing added
+  CHECK_THROWS(step.add_self_writhe_tracking(two));
+  CHECK_THROWS(step.add_self_writhe_tracking(fixed));  // a constant chain cannot change its shape
+  CHECK_THROWS(step.add_self_writhe_tracking(c, -1.0));
+  CHECK_THROWS(step.add_self_writhe_tracking(9));
+  CHECK_THROWS(step.add_writhe_bound(two, two, 0.5));
+  CHECK_THROWS(step.add_writhe_bound(c, c, -0.5));
+  CHECK_THROWS(step.set_distance_guard(two, two, true));
+  CHECK_THROWS(step.set_distance_guard(fixed, fixed, true));
+  CHECK_THROWS(step.add_pair_tracking(c, c));  // no pair tracking of a chain with itself
+  CHECK_THROWS(step.add_guard_pair(c, c));
+  CHECK_THROWS(step.add_writhe_tracking({{c, c}}, {1.0}));  // self terms: add_self_writhe_tracking
+  CHECK_FALSE(step.distance_guarded(c, c));
+  // accepted; a missing or NaN target is InvalidInput at solve, dq = 0
+  const int self = step.add_self_writhe_tracking(c);
+  const int bound = step.add_writhe_bound(c, c, 0.5);
+  CHECK(step.distance_guarded(c, c));
+  CHECK_FALSE(step.distance_guarded(d, d));
+  const VecX q = VecX::Zero(sc.nq());
+  sc.fk(q);
+  shortc.fk(VecX::Zero(shortc.nq()));
+  step.set_chain(c, sc.points(0), sc.jac(0));
+  step.set_chain(d, sc.points(1), sc.jac(1));
+  step.set_chain(two, shortc.points(0), MatX::Zero(3 * shortc.chains[0].size(), sc.nq()));
+  step.set_chain_points(fixed, P3::Zero(3, 6).colwise() + Vec3(1, 1, 1));
+  CHECK(std::isnan(step.writhe_value(self)));  // before the first solve
+  step.solve(q);
+  CHECK(step.report().status == StepStatus::InvalidInput);
+  CHECK(step.dq().isZero(0));
+  step.set_writhe_target(self, std::numeric_limits<double>::quiet_NaN());
+  step.solve(q);
+  CHECK(step.report().status == StepStatus::InvalidInput);
+  step.set_writhe_target(self, 0.2);
+  step.solve(q);
+  CHECK(step.report().status == StepStatus::Solved);
+  CHECK(step.writhe_value(self) == step.writhe_value(bound));
+  CHECK(std::abs(step.writhe_value(self) - topocoords::self_writhe(sc.points(0)) / 2) <= 1e-15);
+  CHECK_THROWS(step.set_weight(bound, 1.0));  // a bound has no weight
+  step.set_weight(self, 2.0);
+  // a chain of 5 segments: 25 slots of guard rows for the self pair in C, after one bound row
+  CHECK(step.problem().C.rows() == 1 + 25);
+  step.set_distance_guard(c, c, false);
+  CHECK_FALSE(step.distance_guarded(c, c));
+  step.solve(q);
+  CHECK(step.report().status == StepStatus::Solved);
+  CHECK(step.problem().C.rows() == 1);
 }
