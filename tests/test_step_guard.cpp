@@ -1,7 +1,8 @@
 // Tests of the contact safety of topocoords/step.hpp: general inequality rows, the distance
 // guard (safe by default on every pair a task names), capsule radii, the certification of each
 // step on the real motion (forward kinematics through solve(q, points_at)), StartsInContact, bad
-// input, no allocation after warm-up, and a randomised sweep of 500 scenes.
+// input, no allocation after warm-up, a randomised sweep of 500 scenes, and self pairs (one chain
+// against itself: self-writhe tracking and bounds, the guard on its non-neighbouring segments).
 //
 // Oracles: the chains' points from forward kinematics after applying dq (never the step's own
 // values), swept_contact between consecutive frames (a certified lower bound of the distance of
@@ -90,6 +91,60 @@ CoplanarRun coplanar_twist(unsigned seed, bool guarded, int frames, double conta
     if (r.contact) ++out.contacts;
     A0 = A1;
     B0 = B1;
+  }
+  return out;
+}
+
+/// Swept motion of one chain from A0 to A1 (3 x N each) against itself over the non-neighbouring
+/// segment pairs (i, j), j >= i + 2: segment i against the sub-chain from segment i + 2 on, by
+/// swept_contact (an oracle independent of the step). Returns the smallest certified lower bound
+/// of the distance and counts the segments i with a contact (lower bound <= radius).
+double self_swept_clearance(const P3& A0, const P3& A1, double radius, int& contacts) {
+  const Eigen::Index N = A0.cols();
+  double lower = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i + 3 < N; ++i) {
+    const auto r = topocoords::swept_contact(A0.middleCols(i, 2), A1.middleCols(i, 2), A0.middleCols(i + 2, N - i - 2),
+                                             A1.middleCols(i + 2, N - i - 2), radius);
+    lower = std::min(lower, r.lower_bound);
+    if (r.contact) ++contacts;
+  }
+  return lower;
+}
+
+/// One chain of `segments` universal joints standing along z from a gently curved start (seeded),
+/// its self-writhe tracked towards `target` (weight 10) with the self guard on or opted out,
+/// solved with the forward kinematics as points_at, until |w_self - target| < 0.02 or `frames`
+/// frames. w_self = self_writhe / 2: each non-neighbouring segment pair once.
+struct SelfRun {
+  int frames = 0, contacts = 0, not_solved = 0;
+  double writhe = 0, clearance = std::numeric_limits<double>::infinity();
+};
+SelfRun self_writhe_run(int segments, double target, bool guarded, int frames, double radius = 0) {
+  SerialChains sc({segments}, {Vec3(0, 0, 0)});
+  std::mt19937_64 rng(5);
+  VecX q = random_q(rng, sc.nq(), 0.05);
+  TopologyStep<double> step(sc.nq());
+  const int c = step.add_chain(sc.chains[0].size());
+  step.set_chain_radius(c, radius);
+  const int task = step.add_self_writhe_tracking(c, 10.0);
+  CHECK(step.distance_guarded(c, c));  // safe by default
+  if (!guarded) step.set_distance_guard(c, c, false);
+  CHECK(step.distance_guarded(c, c) == guarded);
+  sc.fk(q);
+  P3 A0 = sc.points(0);
+  SelfRun out;
+  for (int f = 0; f < frames; ++f) {
+    out.frames = f + 1;  // frames solved
+    step.set_chain(c, A0, sc.jacobian(0));
+    step.set_writhe_target(task, target);
+    q += step.solve(q, SceneKinematics{&sc});
+    if (step.report().status != StepStatus::Solved) ++out.not_solved;
+    sc.fk(q);
+    const P3 A1 = sc.points(0);
+    out.clearance = std::min(out.clearance, self_swept_clearance(A0, A1, 2 * radius + 1e-6, out.contacts));
+    A0 = A1;
+    out.writhe = topocoords::self_writhe(A0) / 2;
+    if (std::abs(out.writhe - target) < 0.02) break;
   }
   return out;
 }
@@ -530,4 +585,121 @@ TEST_CASE("step guard: 500 random scenes, 300 steps each: no swept contact, ever
   CHECK(contacts == 0);
   CHECK(bound_violations == 0);
   CHECK(penetration_violations == 0);
+}
+
+TEST_CASE("step guard: self-writhe tracking coils one chain to +-0.5 and +-1 without touching itself") {
+  // 12 segments of 0.1. The oracle: self_writhe of the points from forward kinematics and the
+  // swept distance of every non-neighbouring segment pair between consecutive frames. At +-0.5
+  // the coil never comes within the margin (the opted-out run is the same motion); at +-1 it
+  // would pass through itself without the guard.
+  for (double target : {0.5, -0.5, 1.0, -1.0}) {
+    const SelfRun guarded = self_writhe_run(12, target, true, 300);
+    const SelfRun unguarded = self_writhe_run(12, target, false, 300);
+    CAPTURE(target, guarded.frames, guarded.writhe, guarded.clearance, guarded.contacts,
+            unguarded.frames, unguarded.writhe, unguarded.clearance, unguarded.contacts);
+    CHECK(std::abs(guarded.writhe - target) < 0.02);
+    CHECK(guarded.frames <= 60);
+    CHECK(guarded.not_solved == 0);
+    CHECK(guarded.contacts == 0);
+    // the swept motion keeps 2r + clearance * margin = 0.005 (r = 0, default margin 0.01)
+    CHECK(guarded.clearance >= 0.005 * (1 - 1e-4));
+    if (std::abs(target) == 1.0) {
+      // the situation is real: opted out of the guard, the same task makes the chain pass
+      // through itself on its way to +-1
+      CHECK(unguarded.contacts > 0);
+      CHECK(unguarded.clearance < 1e-6);
+    }
+  }
+}
+
+TEST_CASE("step guard: a self guard of capsules keeps 2r + margin between non-neighbouring segments") {
+  const double r = 0.02;
+  const SelfRun run = self_writhe_run(12, 1.0, true, 300, r);
+  CAPTURE(run.frames, run.writhe, run.clearance, run.contacts);
+  CHECK(std::abs(run.writhe - 1.0) < 0.02);
+  CHECK(run.contacts == 0);
+  CHECK(run.clearance >= 2 * r + 0.5 * 0.01 - 1e-9);  // 2r + clearance * margin
+}
+
+TEST_CASE("step guard: set_distance_guard(c, c, true) keeps a folding chain off itself with no self task") {
+  // A soft kinematic row pulls the tip of a 10-segment chain onto the midpoint of its own
+  // segment 2; the only self pair is the guard (no writhe matrix is needed for it).
+  for (bool guarded : {true, false}) {
+    SerialChains sc({10}, {Vec3(0, 0, 0)});
+    std::mt19937_64 rng(7);
+    VecX q = random_q(rng, sc.nq(), 0.05);
+    TopologyStep<double> step(sc.nq());
+    const int c = step.add_chain(sc.chains[0].size());
+    const int tip_task = step.add_kinematic_rows(3, KinematicMode::Soft, 10.0);
+    CHECK_FALSE(step.distance_guarded(c, c));  // no task names the self pair
+    if (guarded) step.set_distance_guard(c, c, true);
+    CHECK(step.distance_guarded(c, c) == guarded);
+    sc.fk(q);
+    P3 A0 = sc.points(0);
+    const Eigen::Index tip = A0.cols() - 1;
+    int contacts = 0;
+    double clearance = std::numeric_limits<double>::infinity();
+    for (int f = 0; f < 200; ++f) {
+      const MatX J = sc.jacobian(0);
+      step.set_chain(c, A0, J);
+      Vec3 r = 0.5 * (A0.col(2) + A0.col(3)) - A0.col(tip);
+      if (r.norm() > 0.05) r *= 0.05 / r.norm();
+      step.set_kinematic_rows(tip_task, J.middleRows(3 * tip, 3), r);
+      q += step.solve(q, SceneKinematics{&sc});
+      REQUIRE(step.report().status == StepStatus::Solved);
+      sc.fk(q);
+      const P3 A1 = sc.points(0);
+      clearance = std::min(clearance, self_swept_clearance(A0, A1, 1e-6, contacts));
+      A0 = A1;
+    }
+    const double gap = (A0.col(tip) - 0.5 * (A0.col(2) + A0.col(3))).norm();
+    CAPTURE(guarded, contacts, clearance, gap);
+    if (guarded) {
+      CHECK(contacts == 0);
+      CHECK(clearance >= 0.005 * (1 - 1e-4));
+      CHECK(gap < 0.05);  // the tip got as close as the guard allows
+    } else {
+      CHECK(contacts > 0);  // without the guard the tip goes right through segment 2
+      CHECK(gap < 1e-3);
+    }
+  }
+}
+
+TEST_CASE("step guard: a self-writhe bound holds on actual values against a self-writhe target") {
+  // Self-writhe tracking pulls towards w_self = 1.5; add_writhe_bound(c, c, 0.5) holds it back.
+  // The oracle: self_writhe / 2 of the points from forward kinematics after every frame.
+  for (bool bounded : {true, false}) {
+    SerialChains sc({12}, {Vec3(0, 0, 0)});
+    std::mt19937_64 rng(5);
+    VecX q = random_q(rng, sc.nq(), 0.05);
+    TopologyStep<double> step(sc.nq());
+    const int c = step.add_chain(sc.chains[0].size());
+    const int task = step.add_self_writhe_tracking(c, 10.0);
+    const int bound = bounded ? step.add_writhe_bound(c, c, 0.5) : -1;
+    double worst = 0, excess = -1;
+    for (int f = 0; f < 100; ++f) {
+      sc.fk(q);
+      const P3 A = sc.points(0);
+      step.set_chain(c, A, sc.jacobian(0));
+      step.set_writhe_target(task, 1.5);
+      q += step.solve(q, SceneKinematics{&sc});
+      REQUIRE(step.report().status == StepStatus::Solved);
+      CHECK(std::abs(step.writhe_value(task) - topocoords::self_writhe(A) / 2) <= 1e-12);
+      if (bounded) {
+        CHECK(step.writhe_value(bound) == step.writhe_value(task));  // one self pair
+        CHECK(step.report().certified);
+        excess = std::max(excess, step.report().writhe_bound_actual_excess);
+      }
+      sc.fk(q);
+      worst = std::max(worst, std::abs(topocoords::self_writhe(sc.points(0)) / 2));
+    }
+    CAPTURE(bounded, worst, excess);
+    if (bounded) {
+      CHECK(worst <= 0.5);   // on the actual points, every frame
+      CHECK(worst >= 0.45);  // and the target pushed it there
+      CHECK(excess <= 0);
+    } else {
+      CHECK(worst > 1.0);  // without the bound the same target coils the chain further
+    }
+  }
 }
