@@ -446,13 +446,7 @@ int main(int argc, char** argv) {
     so.chain_names = {"left arm", "right arm", "torso"};
     so.snapshots = 6;
     // Front view from above: the viewer in front of the body, 35 degrees up, 15 to the left.
-    const double e = 35 * 3.14159265358979323846 / 180, a = 15 * 3.14159265358979323846 / 180;
-    const Vec3 v(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
-    const Vec3 right = Vec3::UnitZ().cross(v).normalized();
-    const Vec3 up = v.cross(right);
-    so.view.row(0) = right.transpose();
-    so.view.row(1) = up.transpose();
-    so.view.row(2) = v.transpose();
+    so.view = ex::view_from(35, 15);
     if (!ex::svg_motions({&joint, &topo}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;

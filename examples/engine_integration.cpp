@@ -52,7 +52,6 @@
 #include <vector>
 
 #include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
@@ -547,13 +546,7 @@ int main(int argc, char** argv) {
     so.row_titles = {"frames of the motion (seen from the front left, 40 degrees above)"};
     so.chain_names = kNames;
     so.snapshots = 6;
-    const double e = 40 * 3.14159265358979323846 / 180, a = 60 * 3.14159265358979323846 / 180;
-    const Eigen::Vector3d v(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
-    const Eigen::Vector3d right = Eigen::Vector3d::UnitZ().cross(v).normalized();
-    const Eigen::Vector3d up = v.cross(right);
-    so.view.row(0) = right.transpose();
-    so.view.row(1) = up.transpose();
-    so.view.row(2) = v.transpose();
+    so.view = ex::view_from(40, 60);  // from the front left, 40 degrees above
     if (!ex::svg_motions({&motion}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;

@@ -57,6 +57,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "common/svg.hpp"
 #include "topocoords/distance.hpp"
@@ -277,6 +278,20 @@ struct SvgOptions {
   Eigen::Matrix3d view = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
   double panel = 200;  ///< panel width and height in user units
 };
+
+/// SvgOptions::view for a viewer at `elevation_deg` above the xy-plane and `azimuth_deg` from +x
+/// towards +y (z up, looking at the origin): rows right, up and the direction to the viewer.
+inline Eigen::Matrix3d view_from(double elevation_deg, double azimuth_deg) {
+  const double deg = 3.14159265358979323846 / 180;
+  const double e = elevation_deg * deg, a = azimuth_deg * deg;
+  const Eigen::Vector3d v(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+  const Eigen::Vector3d right = Eigen::Vector3d::UnitZ().cross(v).normalized();
+  Eigen::Matrix3d view;
+  view.row(0) = right.transpose();
+  view.row(1) = v.cross(right).transpose();
+  view.row(2) = v.transpose();
+  return view;
+}
 
 namespace detail_motion {
 
