@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <random>
 #include <string>
@@ -51,6 +52,16 @@ using topocoords_test::relative_kkt;
 using topocoords_test::row;
 
 namespace {
+
+/// Trials of a random sweep: `full`, or full / TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR (>= 1) when
+/// that is set (CI's sanitizer build, where these sweeps dominate the test time: the adapter's
+/// code runs instrumented, Ipopt's own does not; the Release build runs them in full). The
+/// first trials are the full sweep's: same seeds, same problems.
+int sweep_trials(int full) {
+  int divisor = 1;
+  if (const char* env = std::getenv("TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR")) divisor = std::max(1, std::atoi(env));
+  return std::max(1, full / divisor);
+}
 
 const double kInf = std::numeric_limits<double>::infinity();
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -248,7 +259,8 @@ TEST_CASE("qp_ipopt: random problems agree with the built-in solver", "[qp][ipop
   std::mt19937_64 rng(20260101);
   IpoptQpSolver<double> solver;
   Agreement agree;
-  for (int trial = 0; trial < 240; ++trial) {
+  const int trials = sweep_trials(240);
+  for (int trial = 0; trial < trials; ++trial) {
     const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     CAPTURE(trial, shape.n, shape.me, shape.mi, shape.cond, shape.bounds);
@@ -271,7 +283,8 @@ TEST_CASE("qp_ipopt: both Hessian forms, dense and lifted", "[qp][ipopt]") {
   IpoptQpSolver<double> automatic;
   Agreement ad, al, aa;
   int lifted_auto = 0;
-  for (int trial = 0; trial < 60; ++trial) {
+  const int trials = sweep_trials(60);
+  for (int trial = 0; trial < trials; ++trial) {
     RandomQpShape shape;
     shape.n = 2 + static_cast<int>(rng() % 50);
     shape.mi = static_cast<int>(rng() % 60);
@@ -304,7 +317,7 @@ TEST_CASE("qp_ipopt: both Hessian forms, dense and lifted", "[qp][ipopt]") {
   ad.print("Gram form passed densely (and the dense twins)");
   al.print("Gram form lifted (w = J x)");
   aa.print("Gram form, Auto");
-  CHECK(lifted_auto > 5);
+  CHECK(lifted_auto > 5 * trials / 60);
   CHECK(ad.same_status == ad.problems);
   CHECK(al.same_status == al.problems);
   CHECK(aa.same_status == aa.problems);
@@ -321,7 +334,8 @@ TEST_CASE("qp_ipopt: infeasible problems are Infeasible", "[qp][ipopt][infeasibl
   // test_qp_degenerate.cpp's random infeasible problems: a row contradicting a two-sided row
   std::mt19937_64 rng(1234);
   int checked = 0;
-  for (int trial = 0; trial < 100; ++trial) {
+  const int trials = sweep_trials(100);
+  for (int trial = 0; trial < trials; ++trial) {
     RandomQpShape shape;
     shape.n = 2 + static_cast<int>(rng() % 30);
     shape.mi = 5 + static_cast<int>(rng() % 40);
@@ -335,7 +349,7 @@ TEST_CASE("qp_ipopt: infeasible problems are Infeasible", "[qp][ipopt][infeasibl
     ++checked;
   }
   agree.print("infeasible problems");
-  CHECK(checked > 80);
+  CHECK(checked > 80 * trials / 100);
   CHECK(agree.same_status == agree.problems);
 }
 
@@ -346,7 +360,8 @@ TEST_CASE("qp_ipopt: degenerate constraints", "[qp][ipopt][degenerate]") {
   IpoptQpSolver<double> solver;
   DualActiveSetSolver<double> builtin;
   Agreement agree;
-  for (int trial = 0; trial < 80; ++trial) {
+  const int trials = sweep_trials(80);
+  for (int trial = 0; trial < trials; ++trial) {
     RandomQpShape shape;
     shape.n = 2 + static_cast<int>(rng() % 25);
     shape.mi = 4 + static_cast<int>(rng() % 30);
@@ -588,7 +603,8 @@ TEST_CASE("qp_ipopt: the polish turns Ipopt's iterate into the exact active-set 
   DualActiveSetSolver<double> builtin;
   double worst_polished = 0, worst_raw = 0, worst_raw_kkt = 0;
   int raw_solved = 0, problems = 0, changes = 0;
-  for (int trial = 0; trial < 60; ++trial) {
+  const int trials = sweep_trials(60);
+  for (int trial = 0; trial < trials; ++trial) {
     const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     const auto rb = builtin.solve(p);
