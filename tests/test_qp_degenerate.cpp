@@ -25,7 +25,7 @@ using topocoords::QpSettings;
 using topocoords::QpSide;
 using topocoords::QpStart;
 using topocoords::QpStatus;
-using topocoords_test::corrupted_random_qp;
+using topocoords_test::corrupted_sweep;
 using topocoords_test::iteration_cap_shape;
 using topocoords_test::add_row;
 using topocoords_test::BruteForceQpSolver;
@@ -202,21 +202,14 @@ TEST_CASE("qp: malformed input returns a status", "[qp][bad-input]") {
 TEST_CASE("qp: random garbage never crashes, never throws, never gives a wrong Solved", "[qp][bad-input]") {
   std::mt19937_64 rng(4321);
   DualActiveSetSolver<double> solver;
-  int statuses[5] = {0, 0, 0, 0, 0};
-  for (int trial = 0; trial < 400; ++trial) {
-    const auto p = corrupted_random_qp(rng, trial);
-    QpResult<double> r;
-    REQUIRE_NOTHROW(r = solver.solve(p));
-    ++statuses[static_cast<int>(r.status)];
-    if (r.status == QpStatus::Solved) {
-      CAPTURE(trial);
-      REQUIRE(r.x.allFinite());
-      CHECK(relative_kkt(p, r).worst() <= 1e-9);
-    }
-  }
-  CAPTURE(statuses[0], statuses[1], statuses[2], statuses[3], statuses[4]);
-  CHECK(statuses[static_cast<int>(QpStatus::InvalidInput)] > 50);
-  CHECK(statuses[static_cast<int>(QpStatus::Solved)] > 20);
+  const auto sweep = corrupted_sweep(solver, rng, 400);
+  CAPTURE(sweep.statuses[0], sweep.statuses[1], sweep.statuses[2], sweep.statuses[3], sweep.statuses[4],
+          sweep.worst_trial);
+  CHECK(sweep.threw == 0);
+  CHECK(sweep.solved_non_finite == 0);
+  CHECK(sweep.worst_solved_kkt <= 1e-9);
+  CHECK(sweep.count(QpStatus::InvalidInput) > 50);
+  CHECK(sweep.count(QpStatus::Solved) > 20);
 }
 
 TEST_CASE("qp: the iteration cap is always honoured", "[qp][cap]") {

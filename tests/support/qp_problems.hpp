@@ -187,6 +187,45 @@ RelativeKkt<Scalar> relative_kkt(const topocoords::QpProblem<Scalar>& p, const t
   return out;
 }
 
+/// What a bad-input sweep saw: solves that threw, statuses by QpStatus, and for the Solved ones
+/// whether x was finite and the worst relative KKT residual.
+struct CorruptedSweep {
+  int threw = 0;
+  int statuses[5] = {0, 0, 0, 0, 0};
+  int solved_non_finite = 0;
+  double worst_solved_kkt = 0;
+  int worst_trial = -1;  ///< the trial of worst_solved_kkt (or of the first throw / non-finite x)
+  int count(topocoords::QpStatus s) const { return statuses[static_cast<int>(s)]; }
+};
+
+/// `trials` problems of corrupted_random_qp(rng, trial) solved by `solver` (the bad-input sweeps
+/// of test_qp_degenerate and test_qp_ipopt): a solver must never throw and never call a
+/// problem Solved without a finite x that passes the KKT check.
+template <class Solver>
+CorruptedSweep corrupted_sweep(Solver& solver, std::mt19937_64& rng, int trials) {
+  CorruptedSweep out;
+  for (int trial = 0; trial < trials; ++trial) {
+    const auto p = corrupted_random_qp(rng, trial);
+    topocoords::QpResult<double> r;
+    try {
+      r = solver.solve(p);
+    } catch (...) {
+      if (out.threw++ == 0) out.worst_trial = trial;
+      continue;
+    }
+    ++out.statuses[static_cast<int>(r.status)];
+    if (r.status != topocoords::QpStatus::Solved) continue;
+    if (!r.x.allFinite()) {
+      if (out.solved_non_finite++ == 0 && out.threw == 0) out.worst_trial = trial;
+      continue;
+    }
+    const double kkt = relative_kkt(p, r).worst();
+    if (kkt > out.worst_solved_kkt && out.threw == 0 && out.solved_non_finite == 0) out.worst_trial = trial;
+    out.worst_solved_kkt = std::max(out.worst_solved_kkt, kkt);
+  }
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Builders.
 
