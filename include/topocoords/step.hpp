@@ -478,7 +478,7 @@ class TopologyStep {
   /// Builds and solves eq. (9) at configuration q (nq; used for the joint limits only) with the
   /// chains, targets and rows set for this frame, and certifies the step on the linear
   /// prediction of the points (P + J dq). Returns dq (nq); see report().
-  const Vector& solve(const Eigen::Ref<const Vector>& q) { return solve_impl(q, static_cast<std::nullptr_t*>(nullptr)); }
+  const Vector& solve(const Eigen::Ref<const Vector>& q);
 
   /// As solve(q), certifying the step on the real motion: points_at(q_trial, points) must set
   /// points[c] (3 x N_c, std::vector<Matrix3X> sized and pre-filled with this frame's points) to
@@ -744,64 +744,7 @@ class TopologyStep {
   /// The QP with the hard rows; if it fails and there are hard rows, the QP with them soft
   /// (KinematicsRelaxed); with the far-pair rule, solved again (at most twice) with the pairs the
   /// step would bring within far_distance put back. `used` is the result that gave dq.
-  bool solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q, const QpResult<Scalar>*& used) {
-    bool solved = false;
-    used = &result_;
-    const int max_rounds = std::max(2, settings_.guard.max_resolves);
-    for (int round = 0;; ++round) {
-      const auto ta = Clock::now();
-      assembly_.assemble(model_, settings_, q, problem_, false);
-      note_rows();
-      const auto tb = Clock::now();
-      const QpStart start = settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold;
-      const QpStatus status = qp_solve_into(solver_, problem_, settings_.qp, result_, start);
-      report_.qp_status = status;
-      report_.qp_status_hard = status;
-      report_.qp_iterations += result_.iterations;
-      warm_ok_ = status == QpStatus::Solved;
-      solved = status == QpStatus::Solved && result_.x.allFinite();
-      used = &result_;
-      report_.status = StepStatus::Solved;
-      if (!solved && relaxable()) {
-        assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
-        note_rows();
-        const QpStatus relaxed = qp_solve_into(solver_, relaxed_problem_, settings_.qp, relaxed_result_);
-        report_.qp_status = relaxed;
-        report_.qp_iterations += relaxed_result_.iterations;
-        solved = relaxed == QpStatus::Solved && relaxed_result_.x.allFinite();
-        used = &relaxed_result_;
-        report_.status = StepStatus::KinematicsRelaxed;
-      }
-      const auto tc = Clock::now();
-      report_.time_assemble += seconds(ta, tb);
-      report_.time_qp += seconds(tb, tc);
-      if (!solved || round >= max_rounds) break;
-      const bool far = report_.skipped_pairs > 0 && round < 2;
-      const bool guard = settings_.guard.enabled && model_.guard_rows > 0 &&
-                         round < settings_.guard.max_resolves;
-      if (!far && !guard) break;
-      detail::step_qp::update_point_motion(model_, used->x.head(model_.nq));
-      bool again = false;
-      if (far && detail::step_qp::restore_approached_pairs(model_, settings_.far_distance, report_)) {
-        ++report_.far_resolves;
-        again = true;
-        Scalar ignored = Scalar(0);
-        for (Pair& p : model_.pairs) {
-          if (!p.restored) continue;
-          detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
-          classify_guard(p);
-          p.restored = false;
-        }
-        detail::step_qp::evaluate_writhe_tasks(model_);
-      }
-      if (guard && detail::step_qp::activate_approached_segments(model_, settings_)) {
-        ++report_.guard_resolves;
-        again = true;
-      }
-      if (!again) break;
-    }
-    return solved;
-  }
+  bool solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q, const QpResult<Scalar>*& used);
   /// Whether a relaxed problem differs from the first: hard kinematic or inequality rows, or
   /// guard rows that ask for a push-out or were tightened.
   bool relaxable() const {
@@ -814,40 +757,32 @@ class TopologyStep {
     report_.guard_rows = assembly_.guard_rows();
   }
 
+  // solve(): prepare (inputs, buffers, evaluate) -> the QP and its fallbacks -> certification on
+  // the caller's kinematics (the only part that depends on PointsAt) -> finish (report).
   template <class PointsAt>
   const Vector& solve_impl(const Eigen::Ref<const Vector>& q, PointsAt* points_at) {
     const auto t0 = Clock::now();
-    report_ = StepReport<Scalar>();
-    dq_.setZero(model_.nq);
-    if (!inputs_valid(q)) {
-      report_.status = StepStatus::InvalidInput;
-      have_prediction_ = false;
+    if (!prepare(q)) {
       report_.time_total = seconds(t0, Clock::now());
       return dq_;
     }
-    shape();
-    evaluate();
     const auto t1 = Clock::now();
     const QpResult<Scalar>* used = nullptr;
-    bool solved = solve_qp_with_fallbacks(q, used);
+    const bool solved = solve_qp_with_fallbacks(q, used);
     if (solved) {
       dq_ = used->x.head(model_.nq);
       if (settings_.certify.enabled) certify_or_shrink(q, points_at, used);
-    } else {
-      report_.status = StepStatus::QpFailed;
-      dq_.setZero();
     }
-    if (solved && report_.contacts_at_start > 0 &&
-        (report_.status == StepStatus::Solved || report_.status == StepStatus::KinematicsRelaxed)) {
-      report_.status = StepStatus::StartsInContact;
-    }
-    detail::step_qp::predict_pairs(model_, dq_, solved);
-    detail::step_qp::write_report(model_, settings_, dq_, *used, assembly_.layout(), solved, report_);
-    have_prediction_ = solved;
+    finish(solved, *used);
     report_.time_writhe = seconds(t0, t1);
     report_.time_total = seconds(t0, Clock::now());
     return dq_;
   }
+  /// A fresh report and dq = 0; false (InvalidInput) for bad input, else the buffers shaped and
+  /// every pair evaluated.
+  bool prepare(const Eigen::Ref<const Vector>& q);
+  /// The status, the prediction for the next frame and the report of the QP result `used`.
+  void finish(bool solved, const QpResult<Scalar>& used);
 
   /// Certification (CertifySettings): dq_ is checked on the trial points; on failure the
   /// violated rows are tightened and the QP solved again (max_resolves), then dq is halved
@@ -894,59 +829,10 @@ class TopologyStep {
   template <class PointsAt>
   bool certify(const Eigen::Ref<const Vector>& q, const Vector& dq, PointsAt* points_at,
                bool tighten) {
-    if (!trial_points(q, dq, points_at)) return false;
-    // where a pair was closer than its threshold at the start: "not closer", to 1e-4 of the
-    // margin (a Lipschitz bound cannot certify "not closer by anything" at a distance of zero)
-    slip_ = Scalar(1e-4) * settings_.guard.margin + std::numeric_limits<Scalar>::min();
-    bool ok = true;
-    const Scalar inf = std::numeric_limits<Scalar>::infinity();
-    for (Pair& p : model_.pairs) {
-      if (p.distance_guard && !certify_swept(p, tighten)) ok = false;
-    }
-    Scalar worst_bound = -inf;
-    const Scalar s = settings_.penetration_bound;
-    for (Pair& p : model_.pairs) {
-      if (p.skipped || !(p.bounded || p.needs_sum)) continue;
-      const Chain& A = chain(p.a);
-      const Chain& B = chain(p.b);
-      if (p.self) {
-        self_writhe_matrix_into(A.trial_points, p.trial_T, writhe_workspace_);
-      } else {
-        writhe_matrix_into(A.trial_points, B.trial_points, p.trial_T, writhe_workspace_);
-      }
-      if (!p.bounded) continue;
-      const Scalar contact = chain(p.a).radius + chain(p.b).radius;
-      for (Index k = 0; k < p.n1 * p.n2; ++k) {
-        // A segment pair in contact at the start has an ill-defined GLI (it jumps by up to 1
-        // under any motion); the swept check of the guard covers it.
-        if (p.distance_guard && p.guard.state[static_cast<std::size_t>(k)] ==
-                                    detail::step_guard::SegmentPairState::Row &&
-            p.guard.distance(k) < contact + slip_) {
-          continue;
-        }
-        const Scalar t0 = std::abs(p.T(k)), t1 = std::abs(p.trial_T(k));
-        const Scalar allowed = t0 > s ? t0 + Scalar(1e-9) : s;
-        if (t1 <= allowed) continue;
-        ok = false;
-        ++report_.certify_failed_penetration;
-        if (tighten) p.penetration_tightening(k) += Scalar(2) * (t1 - allowed) + Scalar(1e-9);
-      }
-    }
-    for (const WritheBound& wb : model_.writhe_bounds) {
-      Pair& p = pair(wb.pair);
-      if (p.skipped) continue;
-      const Scalar w0 = std::abs(p.w), w1 = std::abs(p.writhe_sum(p.trial_T));
-      const Scalar allowed = w0 > wb.limit ? w0 + Scalar(1e-9) : wb.limit;
-      worst_bound = std::max(worst_bound, w1 - allowed);
-      if (!(w1 <= allowed)) {
-        ok = false;
-        ++report_.certify_failed_writhe_bound;
-        if (tighten) p.bound_tightening += Scalar(2) * (w1 - allowed) + Scalar(1e-9);
-      }
-    }
-    report_.writhe_bound_actual_excess = worst_bound == -inf ? Scalar(0) : worst_bound;
-    return ok;
+    return trial_points(q, dq, points_at) && certify_trial(tighten);
   }
+  /// The checks of certify() on the chains' trial_points.
+  bool certify_trial(bool tighten);
 
   /// Every chain's trial_points for q + dq: the caller's kinematics or the linear prediction.
   template <class PointsAt>
@@ -1058,5 +944,167 @@ class TopologyStep {
   Scalar slip_ = Scalar(0);
   StepReport<Scalar> report_;
 };
+
+// Out of the class body, so that they are not inline: with TOPOCOORDS_EXTERN_TEMPLATES a
+// translation unit that calls solve() compiles none of the step's evaluation, QP and
+// certification (topocoords/instantiate.hpp compiles them once).
+
+template <class Scalar, class Solver>
+auto TopologyStep<Scalar, Solver>::solve(const Eigen::Ref<const Vector>& q) -> const Vector& {
+  return solve_impl(q, static_cast<std::nullptr_t*>(nullptr));
+}
+
+template <class Scalar, class Solver>
+bool TopologyStep<Scalar, Solver>::prepare(const Eigen::Ref<const Vector>& q) {
+  report_ = StepReport<Scalar>();
+  dq_.setZero(model_.nq);
+  if (!inputs_valid(q)) {
+    report_.status = StepStatus::InvalidInput;
+    have_prediction_ = false;
+    return false;
+  }
+  shape();
+  evaluate();
+  return true;
+}
+
+template <class Scalar, class Solver>
+void TopologyStep<Scalar, Solver>::finish(bool solved, const QpResult<Scalar>& used) {
+  if (!solved) {
+    report_.status = StepStatus::QpFailed;
+    dq_.setZero();
+  }
+  if (solved && report_.contacts_at_start > 0 &&
+      (report_.status == StepStatus::Solved || report_.status == StepStatus::KinematicsRelaxed)) {
+    report_.status = StepStatus::StartsInContact;
+  }
+  detail::step_qp::predict_pairs(model_, dq_, solved);
+  detail::step_qp::write_report(model_, settings_, dq_, used, assembly_.layout(), solved, report_);
+  have_prediction_ = solved;
+}
+
+template <class Scalar, class Solver>
+bool TopologyStep<Scalar, Solver>::solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q,
+                                                         const QpResult<Scalar>*& used) {
+  bool solved = false;
+  used = &result_;
+  const int max_rounds = std::max(2, settings_.guard.max_resolves);
+  for (int round = 0;; ++round) {
+    const auto ta = Clock::now();
+    assembly_.assemble(model_, settings_, q, problem_, false);
+    note_rows();
+    const auto tb = Clock::now();
+    const QpStart start = settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold;
+    const QpStatus status = qp_solve_into(solver_, problem_, settings_.qp, result_, start);
+    report_.qp_status = status;
+    report_.qp_status_hard = status;
+    report_.qp_iterations += result_.iterations;
+    warm_ok_ = status == QpStatus::Solved;
+    solved = status == QpStatus::Solved && result_.x.allFinite();
+    used = &result_;
+    report_.status = StepStatus::Solved;
+    if (!solved && relaxable()) {
+      assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
+      note_rows();
+      const QpStatus relaxed = qp_solve_into(solver_, relaxed_problem_, settings_.qp, relaxed_result_);
+      report_.qp_status = relaxed;
+      report_.qp_iterations += relaxed_result_.iterations;
+      solved = relaxed == QpStatus::Solved && relaxed_result_.x.allFinite();
+      used = &relaxed_result_;
+      report_.status = StepStatus::KinematicsRelaxed;
+    }
+    const auto tc = Clock::now();
+    report_.time_assemble += seconds(ta, tb);
+    report_.time_qp += seconds(tb, tc);
+    if (!solved || round >= max_rounds) break;
+    const bool far = report_.skipped_pairs > 0 && round < 2;
+    const bool guard = settings_.guard.enabled && model_.guard_rows > 0 &&
+                       round < settings_.guard.max_resolves;
+    if (!far && !guard) break;
+    detail::step_qp::update_point_motion(model_, used->x.head(model_.nq));
+    bool again = false;
+    if (far && detail::step_qp::restore_approached_pairs(model_, settings_.far_distance, report_)) {
+      ++report_.far_resolves;
+      again = true;
+      Scalar ignored = Scalar(0);
+      for (Pair& p : model_.pairs) {
+        if (!p.restored) continue;
+        detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
+        classify_guard(p);
+        p.restored = false;
+      }
+      detail::step_qp::evaluate_writhe_tasks(model_);
+    }
+    if (guard && detail::step_qp::activate_approached_segments(model_, settings_)) {
+      ++report_.guard_resolves;
+      again = true;
+    }
+    if (!again) break;
+  }
+  return solved;
+}
+
+template <class Scalar, class Solver>
+bool TopologyStep<Scalar, Solver>::certify_trial(bool tighten) {
+  // where a pair was closer than its threshold at the start: "not closer", to 1e-4 of the
+  // margin (a Lipschitz bound cannot certify "not closer by anything" at a distance of zero)
+  slip_ = Scalar(1e-4) * settings_.guard.margin + std::numeric_limits<Scalar>::min();
+  bool ok = true;
+  const Scalar inf = std::numeric_limits<Scalar>::infinity();
+  for (Pair& p : model_.pairs) {
+    if (p.distance_guard && !certify_swept(p, tighten)) ok = false;
+  }
+  Scalar worst_bound = -inf;
+  const Scalar s = settings_.penetration_bound;
+  for (Pair& p : model_.pairs) {
+    if (p.skipped || !(p.bounded || p.needs_sum)) continue;
+    const Chain& A = chain(p.a);
+    const Chain& B = chain(p.b);
+    if (p.self) {
+      self_writhe_matrix_into(A.trial_points, p.trial_T, writhe_workspace_);
+    } else {
+      writhe_matrix_into(A.trial_points, B.trial_points, p.trial_T, writhe_workspace_);
+    }
+    if (!p.bounded) continue;
+    const Scalar contact = chain(p.a).radius + chain(p.b).radius;
+    for (Index k = 0; k < p.n1 * p.n2; ++k) {
+      // A segment pair in contact at the start has an ill-defined GLI (it jumps by up to 1
+      // under any motion); the swept check of the guard covers it.
+      if (p.distance_guard && p.guard.state[static_cast<std::size_t>(k)] ==
+                                  detail::step_guard::SegmentPairState::Row &&
+          p.guard.distance(k) < contact + slip_) {
+        continue;
+      }
+      const Scalar t0 = std::abs(p.T(k)), t1 = std::abs(p.trial_T(k));
+      const Scalar allowed = t0 > s ? t0 + Scalar(1e-9) : s;
+      if (t1 <= allowed) continue;
+      ok = false;
+      ++report_.certify_failed_penetration;
+      if (tighten) p.penetration_tightening(k) += Scalar(2) * (t1 - allowed) + Scalar(1e-9);
+    }
+  }
+  for (const WritheBound& wb : model_.writhe_bounds) {
+    Pair& p = pair(wb.pair);
+    if (p.skipped) continue;
+    const Scalar w0 = std::abs(p.w), w1 = std::abs(p.writhe_sum(p.trial_T));
+    const Scalar allowed = w0 > wb.limit ? w0 + Scalar(1e-9) : wb.limit;
+    worst_bound = std::max(worst_bound, w1 - allowed);
+    if (!(w1 <= allowed)) {
+      ok = false;
+      ++report_.certify_failed_writhe_bound;
+      if (tighten) p.bound_tightening += Scalar(2) * (w1 - allowed) + Scalar(1e-9);
+    }
+  }
+  report_.writhe_bound_actual_excess = worst_bound == -inf ? Scalar(0) : worst_bound;
+  return ok;
+}
+
+#ifdef TOPOCOORDS_EXTERN_TEMPLATES
+// The step for float, double and long double (with the built-in solver) is compiled in the one
+// translation unit that includes topocoords/instantiate.hpp.
+extern template class TopologyStep<float>;
+extern template class TopologyStep<double>;
+extern template class TopologyStep<long double>;
+#endif
 
 }  // namespace topocoords

@@ -68,20 +68,10 @@ class DualActiveSetSolver {
 
   /// Solves into `result`, reusing its storage. With start == QpStart::Warm the active set
   /// already in `result` (typically the previous frame's answer) seeds the solve.
+  /// (Defined after the class: not inline, so TOPOCOORDS_EXTERN_TEMPLATES can keep it out of a
+  /// translation unit; see topocoords/instantiate.hpp.)
   QpStatus solve_into(const Problem& problem, const Settings& settings, Result& result,
-                      QpStart start = QpStart::Cold) noexcept {
-    try {
-      return run(problem, settings, result, start);
-    } catch (...) {
-      // std::bad_alloc from a buffer, or anything thrown by a user's Eigen configuration.
-      try {
-        fail(result, QpStatus::NumericalFailure);
-      } catch (...) {
-        result.status = QpStatus::NumericalFailure;
-      }
-      return result.status;
-    }
-  }
+                      QpStart start = QpStart::Cold) noexcept;
 
  private:
   // The classes of qp/detail/validation.hpp, the rules shared with the adapters.
@@ -944,6 +934,22 @@ class DualActiveSetSolver {
   }
 };
 
+template <class Scalar_>
+QpStatus DualActiveSetSolver<Scalar_>::solve_into(const Problem& problem, const Settings& settings,
+                                                  Result& result, QpStart start) noexcept {
+  try {
+    return run(problem, settings, result, start);
+  } catch (...) {
+    // std::bad_alloc from a buffer, or anything thrown by a user's Eigen configuration.
+    try {
+      fail(result, QpStatus::NumericalFailure);
+    } catch (...) {
+      result.status = QpStatus::NumericalFailure;
+    }
+    return result.status;
+  }
+}
+
 /// Solves `problem` with the built-in solver (a fresh DualActiveSetSolver; keep one around and
 /// call solve_into() to solve many problems without allocating).
 template <class Scalar>
@@ -952,5 +958,13 @@ QpResult<Scalar> solve_qp(const QpProblem<Scalar>& problem,
   DualActiveSetSolver<Scalar> solver;
   return solver.solve(problem, settings);
 }
+
+#ifdef TOPOCOORDS_EXTERN_TEMPLATES
+// The solver for float, double and long double is compiled in the one translation unit that
+// includes topocoords/instantiate.hpp.
+extern template class DualActiveSetSolver<float>;
+extern template class DualActiveSetSolver<double>;
+extern template class DualActiveSetSolver<long double>;
+#endif
 
 }  // namespace topocoords
