@@ -91,6 +91,31 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   endif()
 endif()
 
+# topocoords_add_instantiations(<target> SCALARS <type>... [DEFINITIONS <definition>...]): a
+# static library that compiles the step and the built-in QP solver once for each Scalar
+# (topocoords/instantiate.hpp, one translation unit per Scalar, built in parallel) with the given
+# definitions. A target linking it compiles with TOPOCOORDS_EXTERN_TEMPLATES and none of the
+# solve path itself: the project's tests, examples and benchmarks use it (docs/integration.md,
+# "Compile time"); the consumers, the fuzzers and clang-tidy build header-only.
+function(topocoords_add_instantiations target)
+  cmake_parse_arguments(PARSE_ARGV 1 _tc "" "" "SCALARS;DEFINITIONS")
+  set(_sources "")
+  foreach(_scalar IN LISTS _tc_SCALARS)
+    string(REPLACE " " "_" _suffix "${_scalar}")
+    set(_path "${CMAKE_CURRENT_BINARY_DIR}/${target}_${_suffix}.cpp")
+    file(GENERATE OUTPUT "${_path}" CONTENT
+         "#define TOPOCOORDS_INSTANTIATE_SCALAR ${_scalar}\n#include \"topocoords/instantiate.hpp\"\n")
+    list(APPEND _sources "${_path}")
+  endforeach()
+  add_library(${target} STATIC ${_sources})
+  target_link_libraries(${target} PUBLIC topocoords::topocoords PRIVATE topocoords_warnings)
+  target_compile_definitions(${target} PUBLIC TOPOCOORDS_EXTERN_TEMPLATES ${_tc_DEFINITIONS})
+endfunction()
+# The examples and benchmarks use the step and the solver in double only.
+if(TOPOCOORDS_BUILD_EXAMPLES OR TOPOCOORDS_BUILD_BENCHMARKS)
+  topocoords_add_instantiations(topocoords_instantiations SCALARS double)
+endif()
+
 if(TOPOCOORDS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

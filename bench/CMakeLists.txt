@@ -8,7 +8,7 @@ foreach(_src IN LISTS _tc_bench_sources)
   get_filename_component(_name "${_src}" NAME_WE)
   add_executable(${_name} "${_src}")
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
-                                         benchmark::benchmark)
+                                         topocoords_instantiations benchmark::benchmark)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 endforeach()
 

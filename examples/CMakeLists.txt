@@ -7,6 +7,11 @@ foreach(_src IN LISTS _tc_example_sources)
   add_executable(${_name} "${_src}")
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  # The step compiled once (docs/integration.md, "Compile time"), except in engine_integration,
+  # which builds header-only as an engine including the headers does.
+  if(NOT _name STREQUAL "engine_integration")
+    target_link_libraries(${_name} PRIVATE topocoords_instantiations)
+  endif()
 endforeach()
 
 # engine_integration also runs every frame through the Ipopt adapter when it exists.

@@ -6,6 +6,9 @@ include(Catch)
 add_library(topocoords_catch_main OBJECT catch_main.cpp)
 target_link_libraries(topocoords_catch_main PUBLIC Catch2::Catch2 topocoords::topocoords)
 target_compile_features(topocoords_catch_main PUBLIC cxx_std_17)
+# Catch2's runner is not code under test: -O1 (after the build type's flags, so it wins) halves
+# its compile time (21 s at -O3 with gcc 12, 12 s at -O1).
+target_compile_options(topocoords_catch_main PRIVATE -O1)
 
 # Reference arithmetic for the oracles: __float128 through libquadmath where the toolchain has
 # it (gcc and clang on x86-64 Linux), else long double.
@@ -21,6 +24,15 @@ unset(CMAKE_REQUIRED_LIBRARIES)
 # wins): the sanitizer preset lists the AutoDiff-heavy tests, which take longer to compile at
 # -O1 under ASan than they take to run at -O0; the long numeric sweeps stay at -O1.
 set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. test_kinematics_tree;test_gli)")
+
+# Tests that use the step or the QP solver link them compiled once (topocoords_add_instantiations,
+# with the tests' TOPOCOORDS_ENABLE_ENSURE) instead of compiling them in each file. test_qp_alloc
+# stays header-only: it checks the solver's allocations through Eigen's runtime malloc check
+# (EIGEN_RUNTIME_NO_MALLOC), which needs the solver compiled in its own translation unit.
+set(_tc_instantiated_tests test_step test_step_guard test_step_metric test_step_tasks
+    test_interpolate test_loops test_qp test_qp_degenerate test_qp_ipopt)
+topocoords_add_instantiations(topocoords_test_instantiations SCALARS float double "long double"
+                              DEFINITIONS TOPOCOORDS_ENABLE_ENSURE=1)
 
 # Adapter tests (test_qp_<solver>.cpp) are built only when their package was found.
 set(_tc_adapter_tests test_qp_ipopt)
@@ -43,6 +55,9 @@ foreach(_src IN LISTS _tc_test_sources)
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
                                          topocoords_catch_main)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  if(_name IN_LIST _tc_instantiated_tests)
+    target_link_libraries(${_name} PRIVATE topocoords_test_instantiations)
+  endif()
   if(_name IN_LIST TOPOCOORDS_O0_TESTS)
     target_compile_options(${_name} PRIVATE -O0)
   endif()
