@@ -35,4 +35,5 @@
 #include "topocoords/step.hpp"
 #include "topocoords/configuration_space.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/keyframe.hpp"
 #include "topocoords/loops.hpp"
