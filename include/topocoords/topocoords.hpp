@@ -35,5 +35,6 @@
 #include "topocoords/step.hpp"
 #include "topocoords/configuration_space.hpp"
 #include "topocoords/interpolate.hpp"
+#include "topocoords/paths.hpp"
 #include "topocoords/keyframe.hpp"
 #include "topocoords/loops.hpp"
