@@ -267,3 +267,56 @@ TEST_CASE("make_keyframe: bad input") {
   CHECK(std::isnan(r.q(2)));
   CHECK(std::string(topocoords::to_string(r.status)) == "InvalidInput");
 }
+
+TEST_CASE("authored keyframes in sequence: three keyframes, two pairs tracked at once, every pair guarded") {
+  // Section 4.1's workflow: keyframes authored by make_keyframe (chain a against b, then also
+  // against c), then track_keyframes through them with both pairs' coordinates interpolated.
+  const std::vector<Eigen::Vector3d> roots = {{0, 0, 0}, {0.06, 0, 0}, {-0.06, 0, 0}};
+  Scene author({8, 8, 8}, roots);
+  const int ab = author.step.add_writhe_tracking({{author.chain[0], author.chain[1]}}, {1.0}, 10.0);
+  const int ac = author.step.add_writhe_tracking({{author.chain[0], author.chain[2]}}, {1.0}, 10.0);
+  author.step.add_guard_pair(author.chain[1], author.chain[2]);
+  std::vector<VecX> keys = {VecX::Constant(author.sc.nq(), 0.01)};
+  for (const auto& w : std::vector<std::pair<double, double>>{{0.4, 0.0}, {0.4, -0.3}}) {
+    const auto r = topocoords::make_keyframe(
+        author.step, {KeyframeTarget<double>::writhe(ab, w.first), KeyframeTarget<double>::writhe(ac, w.second)},
+        keys.back(), author.loader());
+    REQUIRE(r.status == KeyframeStatus::Reached);
+    keys.push_back(r.q);
+  }
+  Scene seq({8, 8, 8}, roots);
+  const std::vector<int> tasks = {seq.step.add_pair_tracking(seq.chain[0], seq.chain[1]),
+                                  seq.step.add_pair_tracking(seq.chain[0], seq.chain[2])};
+  seq.step.add_guard_pair(seq.chain[1], seq.chain[2]);
+  topocoords::KeyframeTrackingOptions<double> options;
+  options.frames = 40;
+  options.pose_task = seq.step.add_kinematic_rows(seq.sc.nq(), topocoords::KinematicMode::Soft, 0.0);
+  options.pose_weight = 10.0;
+  options.settle_frames = 40;
+  std::vector<std::vector<topocoords::TopologyCoordinates<double>>> coordinates;
+  for (const VecX& q : keys) {
+    const std::vector<P3> p = seq.points_at(q);
+    coordinates.push_back({topocoords::topology_coordinates(topocoords::writhe_matrix(p[0], p[1])),
+                           topocoords::topology_coordinates(topocoords::writhe_matrix(p[0], p[2]))});
+    options.keyframe_matrices.push_back({topocoords::writhe_matrix(p[0], p[1]), topocoords::writhe_matrix(p[0], p[2])});
+  }
+  FrameLog log;
+  std::vector<VecX> last(keys.size() - 1);
+  const auto results = topocoords::track_keyframes(
+      seq.step, tasks, keys, coordinates, seq.loader(), options, [&](int segment, int, const VecX& q) {
+        log(0, q);
+        last[static_cast<std::size_t>(segment)] = q;
+      });
+  REQUIRE(results.size() == 2);
+  for (std::size_t k = 0; k < results.size(); ++k) {
+    // the last stepped pose of each segment is at its keyframe's writhes (before the snap)
+    CAPTURE(k, results[k].frames, results[k].max_pose_gap, seq.writhe(0, 1, last[k]), seq.writhe(0, 2, last[k]));
+    CHECK(results[k].ok);
+    CHECK(results[k].failed_steps == 0);
+    CHECK(std::abs(seq.writhe(0, 1, last[k]) - coordinates[k + 1][0].writhe) <= 0.05);
+    CHECK(std::abs(seq.writhe(0, 2, last[k]) - coordinates[k + 1][1].writhe) <= 0.05);
+  }
+  CHECK(swept_contacts(seq, 0, 1, keys[0], log) == 0);
+  CHECK(swept_contacts(seq, 0, 2, keys[0], log) == 0);
+  CHECK(swept_contacts(seq, 1, 2, keys[0], log) == 0);
+}
