@@ -81,6 +81,29 @@ S step_calls() {
                                                            -1, S(100), FlatSpace<S>());
   total += on_space.q.sum() + topocoords::interpolate_joints(q, q, S(0.5), FlatSpace<S>()).sum();
 
+  // Paths on the tree (and an object) as the chains of a second step, and keyframe authoring.
+  topocoords::Paths<S> paths(nq);
+  const int model = paths.add_model(tree, 0);
+  const int arms = paths.add_path(model, left);
+  const int prop = paths.add_object(Points<S>::Zero(3, 2));
+  topocoords::TopologyStep<S> authoring(nq);
+  const int ca = paths.add_chain_to(authoring, arms), cb = paths.add_chain_to(authoring, prop);
+  const int tangle = authoring.add_writhe_tracking({{ca, cb}}, {S(1)});
+  paths.update(q);
+  auto load_paths = [&](const Eigen::Matrix<S, Eigen::Dynamic, 1>& qq) {
+    paths.update(qq);
+    paths.set_chains(authoring);
+  };
+  auto trial = [&](const Eigen::Matrix<S, Eigen::Dynamic, 1>& qq, std::vector<Points<S>>& points) {
+    paths.trial_points(qq, points);
+  };
+  topocoords::KeyframeAuthoringOptions<S> authoring_options;
+  authoring_options.max_frames = 2;
+  const auto keyframe = topocoords::make_keyframe(
+      authoring, {topocoords::KeyframeTarget<S>::writhe(tangle, S(0.1))}, q, load_paths,
+      authoring_options, [](int, const Eigen::Matrix<S, Eigen::Dynamic, 1>&) {}, trial);
+  total += keyframe.q.sum();
+
   const int ring = step.add_constant_chain(5);
   topocoords::LoopSequence<topocoords::TopologyStep<S>> loops(step, a, {ring});
   loops.prepare();
