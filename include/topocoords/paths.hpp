@@ -212,6 +212,7 @@ class Paths {
     const Path& p = paths_[at(path)];
     const int chain = p.object ? step.add_constant_chain(p.P.cols()) : step.add_chain(p.P.cols(), p.columns);
     chains_.push_back({path, chain});
+    paths_[at(path)].chained = true;
     return chain;
   }
 
@@ -262,6 +263,7 @@ class Paths {
     std::vector<Part> parts;
     std::vector<int> columns;
     bool object = false;
+    bool chained = false;  // added to a step: trial_points evaluates it
     Matrix3X P, trial;
     Matrix J;
     Matrix3X part_points;
@@ -271,13 +273,15 @@ class Paths {
   static std::size_t at(int i) { return static_cast<std::size_t>(i); }
   bool valid_path(int p) const { return p >= 0 && p < num_paths(); }
 
-  /// Points (into P, or into trial when !with_jacobian) and Jacobians of every path at q.
+  /// Points and Jacobians of every path at q (into P and J), or with !with_jacobian the points
+  /// of the paths added to a step only (into trial).
   void evaluate(const Vector& q, bool with_jacobian) {
     for (Model& m : models_) {
       m.q_block = q.segment(m.first, m.size);
       if (m.tree != nullptr) forward_kinematics_into(*m.tree, m.q_block, m.state);
     }
     for (Path& path : paths_) {
+      if (!with_jacobian && !path.chained) continue;  // trial_points: the step's chains only
       if (path.object) {
         path.trial = path.P;
         continue;
