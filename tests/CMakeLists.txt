@@ -30,7 +30,8 @@ set(TOPOCOORDS_O0_TESTS "" CACHE STRING "test executables built at -O0 (e.g. tes
 # stays header-only: it checks the solver's allocations through Eigen's runtime malloc check
 # (EIGEN_RUNTIME_NO_MALLOC), which needs the solver compiled in its own translation unit.
 set(_tc_instantiated_tests test_step test_step_guard test_step_metric test_step_tasks
-    test_interpolate test_keyframe test_loops test_paths test_qp test_qp_degenerate test_qp_ipopt)
+    test_interpolate test_keyframe test_loops test_paths test_qp test_qp_degenerate test_qp_ipopt
+    test_characters test_drag)
 topocoords_add_instantiations(topocoords_test_instantiations SCALARS float double "long double"
                               DEFINITIONS TOPOCOORDS_ENABLE_ENSURE=1)
 

@@ -202,8 +202,9 @@ class Paths {
   }
 
   /// Adds the path to `step` as a chain (add_chain(N, columns), add_constant_chain for an
-  /// object); set_chains(step) sets it each frame. Returns the step's chain index (-1 for an
-  /// unknown path).
+  /// object); set_chains(step) sets it each frame. A path feeds one step at a time: adding it
+  /// again (to a new step) moves it there. Returns the step's chain index (-1 for an unknown
+  /// path).
   template <class Solver>
   int add_chain_to(TopologyStep<Scalar, Solver>& step, int path) {
     const bool ok = valid_path(path) && step.num_coordinates() == nq_;
@@ -211,6 +212,10 @@ class Paths {
     if (!ok) return -1;
     const Path& p = paths_[at(path)];
     const int chain = p.object ? step.add_constant_chain(p.P.cols()) : step.add_chain(p.P.cols(), p.columns);
+    // A path feeds one step's chain: added again (to a new step), its earlier entry goes.
+    chains_.erase(std::remove_if(chains_.begin(), chains_.end(),
+                                 [path](const std::pair<int, int>& pc) { return pc.first == path; }),
+                  chains_.end());
     chains_.push_back({path, chain});
     paths_[at(path)].chained = true;
     return chain;

@@ -770,13 +770,20 @@ class TopologyStep {
     const QpResult<Scalar>* used = nullptr;
     const bool solved = solve_qp_with_fallbacks(q, used);
     if (solved) {
-      dq_ = used->x.head(model_.nq);
+      take_dq(*used);
       if (settings_.certify.enabled) certify_or_shrink(q, points_at, used);
     }
     finish(solved, *used);
     report_.time_writhe = seconds(t0, t1);
     report_.time_total = seconds(t0, Clock::now());
     return dq_;
+  }
+  /// dq from a QP result, clamped to the QP's bounds on dq: the solver meets them to rounding,
+  /// the clamp makes them exact (a coordinate frozen by set_step_limits moves by exactly 0, a
+  /// joint limit is never passed by 1e-17).
+  void take_dq(const QpResult<Scalar>& r) {
+    const Index nq = model_.nq;
+    dq_ = r.x.head(nq).cwiseMax(problem_.lb.head(nq)).cwiseMin(problem_.ub.head(nq));
   }
   /// A fresh report and dq = 0; false (InvalidInput) for bad input, else the buffers shaped and
   /// every pair evaluated.
@@ -802,7 +809,7 @@ class TopologyStep {
       const QpResult<Scalar>* again = nullptr;
       if (!solve_qp_with_fallbacks(q, again)) break;  // keep the last dq, shrink it below
       used = again;
-      dq_ = used->x.head(model_.nq);
+      take_dq(*used);
     }
     candidate_ = dq_;
     Scalar scale = Scalar(1);

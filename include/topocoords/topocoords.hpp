@@ -17,6 +17,10 @@
 //                    (retract q ⊕ dq, difference q_b ⊖ q_a) for the keyframe helpers
 //   interpolate.hpp  keyframe interpolation in topology space
 //   loops.hpp        LoopSequence: a chain through a sequence of loops (eq. 10)
+//   paths.hpp        Paths: named paths on skeletons and objects as the step's chains
+//   keyframe.hpp     make_keyframe: keyframes authored by their topology coordinates
+//   characters.hpp   Characters: several characters in one q, which of them move
+//   drag.hpp         TopologyDrag: an end effector dragged while pairs keep their coordinates
 #pragma once
 
 #include "topocoords/version.hpp"
@@ -37,4 +41,6 @@
 #include "topocoords/interpolate.hpp"
 #include "topocoords/paths.hpp"
 #include "topocoords/keyframe.hpp"
+#include "topocoords/characters.hpp"
+#include "topocoords/drag.hpp"
 #include "topocoords/loops.hpp"

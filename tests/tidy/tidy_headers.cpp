@@ -104,6 +104,17 @@ S step_calls() {
       authoring_options, [](int, const Eigen::Matrix<S, Eigen::Dynamic, 1>&) {}, trial);
   total += keyframe.q.sum();
 
+  // Two characters' switch and a topology-preserving drag on the authoring step.
+  topocoords::Characters<S> cast(nq);
+  cast.add(0, nq);
+  cast.apply(authoring);
+  topocoords::TopologyDrag<topocoords::TopologyStep<S>> drag(authoring, {{ca, cb}});
+  std::vector<Points<S>> now = {paths.points(arms), paths.points(prop)};
+  drag.hold(now);
+  drag.set_effector(Eigen::Matrix<S, 3, 1>::Zero(), Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(3, nq),
+                    Eigen::Matrix<S, 3, 1>::Ones());
+  total += drag.effector_error() + drag.hold_writhe_error();
+
   const int ring = step.add_constant_chain(5);
   topocoords::LoopSequence<topocoords::TopologyStep<S>> loops(step, a, {ring});
   loops.prepare();
