@@ -1,0 +1,375 @@
+// examples/full_nelson.cpp — Fig. 12 and 13b of Ho & Komura 2009: wrestling holds against a
+// captured partner. The defender moves by captured motion (the shipped CMU excerpt, a boxer's
+// punches, examples/data/); the attacker, behind it, re-holds through five holds authored in
+// topology space and follows the defender by tracking the holds' topology coordinates.
+//
+//   full_nelson                 the table and the RESULT line
+//   full_nelson --svg PATH      also a picture of the motion
+//   full_nelson --frames PATH   also the motion as CSV "frame,chain,point,x,y,z" with a sidecar
+//   full_nelson --quiet         only the RESULT line
+//
+// The scene (examples/common/full_nelson_scene.hpp, shared with bench_step's full_nelson row):
+// the attacker is the library's humanoid (its arms move: 16 coordinates; trunk and legs frozen),
+// the defender the clip scaled to 0.85, 0.32 m in front; paths attacker left arm, right arm,
+// torso, defender head top – left hand, head top – right hand, torso (section 4.1's paths).
+//
+//   authoring   keyframe k at clip frame 35 k (k = 1..5) from keyframe k - 1 (the first from
+//               the rest pose) against the defender's pose at that frame, by make_keyframe with
+//               writhe targets of the four attacker-arm / defender-path pairs (writhe tasks,
+//               weight 10 on the targeted ones, 0 on the others, which stay guarded), guards on
+//               every other pair that can touch, a soft pull to the rest pose (0.005), joint
+//               limits, trust region 0.05 rad, certified on the forward kinematics.
+//   topology    track_keyframes rest -> K1 .. K5, 35 steps a segment, one step per clip frame:
+//               before each step the defender's points are set to the clip's next frame (where
+//               it will be when the step is applied: docs/step.md, "Partners that move on their
+//               own"); pair tracking (weight 10) of the four arm / path pairs' full (w, d, c)
+//               with the keyframes' own matrices, guards on the rest, a soft pose pull to the
+//               segment's keyframe (10 t^2), certified on the forward kinematics.
+//
+// Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
+// contacts = frame pairs whose swept motion (both characters' points moving linearly between
+// frames) cannot be certified to keep two capsules apart, over the 10 pairs of
+// full_nelson_pairs(); min_distance = the certified minimum clearance; max_keyframe_error = the
+// largest |w - w_k| of the four tracked pairs at each keyframe's last stepped frame (bar 0.05);
+// hold_writhe_min = the smallest |w| of a hold pair over the frames of the segments that begin
+// and end holding it (a target of |w| >= 0.3 at both keyframes); synthesis_ms = the whole
+// topology motion (all steps), median of 5 runs.
+//
+// Last line: RESULT full_nelson keyframes=5 reached=.. max_keyframe_error=.. hold_writhe_min=..
+//            contacts=.. min_distance=.. synthesis_ms=.. partner=captured
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/full_nelson_scene.hpp"
+#include "common/motion.hpp"
+#include "common/sidecar.hpp"
+#include "topocoords/coordinates.hpp"
+#include "topocoords/interpolate.hpp"
+#include "topocoords/keyframe.hpp"
+#include "topocoords/step.hpp"
+#include "topocoords/writhe.hpp"
+
+#ifndef TOPOCOORDS_EXAMPLES_DATA_DIR
+#define TOPOCOORDS_EXAMPLES_DATA_DIR "examples/data"
+#endif
+
+namespace {
+
+using Coords = topocoords::TopologyCoordinates<double>;
+using VecX = Eigen::VectorXd;
+using P3 = Eigen::Matrix3Xd;
+namespace ex = topocoords_examples;
+using Pairs = std::vector<std::pair<std::size_t, std::size_t>>;
+
+/// The tracked pairs: attacker arm (0 left, 1 right) with defender path (3 head-left hand,
+/// 4 head-right hand).
+const Pairs kTracked = {{0, 3}, {0, 4}, {1, 3}, {1, 4}, {0, 5}, {1, 5}};
+const char* const kTrackedNames[] = {"AL-DL", "AL-DR", "AR-DL", "AR-DR", "AL-DT", "AR-DT"};
+constexpr int kSegmentFrames = 35;  // clip frames between keyframes
+/// Steps per clip frame (the defender linear in between): the synthesis runs at 120 Hz against
+/// the 30 Hz capture, so that a punch moves the defender's hand a few cm per step, not 15.
+constexpr int kSubsteps = 4;
+constexpr double kHoldTarget = 0.3;  // a target at least this large is a hold
+
+/// One authored keyframe: its name and its writhe targets (index into kTracked, w); NaN-free.
+struct Hold {
+  const char* name;
+  std::vector<std::pair<std::size_t, double>> targets;
+};
+
+/// K1: the left arm hooks the defender's left arm (a half nelson); K2: both arms (the full
+/// hold); K3: the left arm lets go almost entirely, the right keeps its hook; K4: both hook
+/// deeper; K5: back to the full hold.
+const std::vector<Hold> kHolds = {
+    {"left hook (half nelson)", {{0, 0.40}, {4, 0.0}}},
+    {"both hooks (full hold)", {{0, 0.40}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
+    {"left lets go, right holds", {{0, 0.10}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
+    {"both hook deeper", {{0, 0.50}, {3, -0.50}, {4, 0.0}, {5, 0.0}}},
+    {"full hold again", {{0, 0.40}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
+};
+
+std::vector<Coords> tracked_coords(const std::vector<P3>& P) {
+  std::vector<Coords> c;
+  for (const auto& p : kTracked) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
+  return c;
+}
+
+/// The topology-space motion: frame f = clip frame f (the attacker after the step into it), and
+/// after each segment its snap to the keyframe (the same clip frame again).
+struct TopologyRun {
+  ex::Motion motion;
+  std::vector<double> clip_time;  // of each recorded frame, in clip frames
+  std::vector<VecX> last_stepped;
+  std::vector<topocoords::SegmentResult<double>> segments;
+  int not_solved = 0, backtracks = 0;
+};
+
+/// The hold of each segment: the four pairs' writhes go linearly from keyframe k - 1's to
+/// keyframe k's (writhe tasks, weight 10: the hold is the twist, where along the arms it sits is
+/// free, so an arm can slide away from a limb the defender moves into it), a soft pull to the
+/// segment's keyframe pose (weight 10 t^2), every other pair guarded.
+TopologyRun run_topology(ex::FullNelsonBody& body, const ex::FullNelsonPartner& partner, const std::vector<VecX>& keys) {
+  ex::FullNelsonStep s(body);
+  const double wt = std::getenv("FN_W") ? std::atof(std::getenv("FN_W")) : 10.0;
+  if (std::getenv("FN_STEP")) s.step.settings().max_step = std::atof(std::getenv("FN_STEP"));
+  if (std::getenv("FN_ACT")) s.step.settings().guard.activation = std::atof(std::getenv("FN_ACT"));
+  const double look = std::getenv("FN_LOOK") ? std::atof(std::getenv("FN_LOOK")) : 0.0;
+  if (std::getenv("FN_MARGIN")) s.step.settings().guard.margin = std::atof(std::getenv("FN_MARGIN"));
+  std::vector<int> tasks;
+  for (const auto& p : kTracked) {
+    tasks.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, wt));
+  }
+  for (const auto& p : ex::full_nelson_pairs())
+    if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
+  const int pose = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.0);
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
+  std::vector<std::vector<double>> w_key;
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    body.set_partner(partner.chains(static_cast<Eigen::Index>(k) * kSegmentFrames));
+    std::vector<double> w;
+    for (const auto& c : tracked_coords(body.points(keys[k]))) w.push_back(c.writhe);
+    w_key.push_back(w);
+  }
+  auto points_at = [&](const VecX& q, std::vector<P3>& points) { s.trial_points(q, points); };
+  TopologyRun run;
+  long step = 0;
+  body.set_partner(partner.chains(0));
+  run.motion.add_frame(body.points(keys[0]));
+  run.clip_time.push_back(0);
+  VecX q = keys[0];
+  const int n = kSegmentFrames * kSubsteps;
+  for (std::size_t k = 1; k < keys.size(); ++k) {
+    topocoords::SegmentResult<double> seg;
+    seg.ok = true;
+    for (int f = 1; f <= n; ++f) {
+      ++step;
+      const double t = static_cast<double>(f) / n, clip = static_cast<double>(step) / kSubsteps;
+      body.set_partner(partner.chains_at(clip + look));  // where the defender will be
+      s.load(q);
+      for (std::size_t p = 0; p < tasks.size(); ++p) s.step.set_writhe_target(tasks[p], (1 - t) * w_key[k - 1][p] + t * w_key[k][p]);
+      s.step.set_weight(pose, 10.0 * t * t);
+      s.step.set_kinematic_rows(pose, I, keys[k] - q);
+      q += s.step.solve(q, points_at);
+      const auto& r = s.step.report();
+      if (r.status != topocoords::StepStatus::Solved) ++run.not_solved, ++seg.failed_steps;
+      run.backtracks += r.backtracks;
+      ++seg.frames;
+      body.set_partner(partner.chains_at(clip));
+      run.motion.add_frame(body.points(q));
+      run.clip_time.push_back(clip);
+    }
+    seg.max_pose_gap = (keys[k] - q).cwiseAbs().maxCoeff();
+    run.last_stepped.push_back(q);
+    q = keys[k];  // the snap
+    run.motion.add_frame(body.points(q));
+    run.clip_time.push_back(static_cast<double>(step) / kSubsteps);
+    seg.q = q;
+    run.segments.push_back(seg);
+  }
+  return run;
+}
+
+std::string fmt(const Coords& c) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%+6.3f %+6.3f (%+5.2f,%+5.2f)", c.writhe, c.density, c.center(0), c.center(1));
+  return buf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const ex::Options opt = ex::parse_options(argc, argv, "[--frames PATH] [--svg PATH] [--quiet]");
+  if (opt.help) return 0;
+  if (!opt.ok) return 2;
+  ex::FullNelsonPartner partner;
+  std::string error;
+  if (!partner.load(std::string(TOPOCOORDS_EXAMPLES_DATA_DIR) + "/cmu_002_05_excerpt.bvh", error)) {
+    std::fprintf(stderr, "full_nelson: %s\n", error.c_str());
+    return 1;
+  }
+  const Eigen::Index needed = static_cast<Eigen::Index>(kHolds.size()) * kSegmentFrames + 1;
+  if (partner.frames() < needed) {
+    std::fprintf(stderr, "full_nelson: the clip has %ld frames, %ld needed\n", static_cast<long>(partner.frames()),
+                 static_cast<long>(needed));
+    return 1;
+  }
+  ex::FullNelsonBody body(partner.chains(0));
+  const Pairs pairs = ex::full_nelson_pairs();
+  const std::vector<double> radii = ex::full_nelson_radii();
+  const VecX q_rest = body.rest_pose();
+
+  // ---- authoring: keyframe k against the defender at clip frame 35 k ----
+  ex::FullNelsonStep author(body);
+  std::vector<int> writhe_task;
+  for (const auto& p : kTracked) {
+    const int t = author.step.add_writhe_tracking({{author.chain[p.first], author.chain[p.second]}}, {1.0}, 0.0);
+    author.step.set_writhe_target(t, 0.0);
+    writhe_task.push_back(t);
+  }
+  for (const auto& p : pairs)
+    if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) author.step.add_guard_pair(author.chain[p.first], author.chain[p.second]);
+  if (std::getenv("FN_MARGIN")) author.step.settings().guard.margin = std::atof(std::getenv("FN_MARGIN"));
+  const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
+  auto load = [&](const VecX& q) {
+    author.load(q);
+    author.step.set_kinematic_rows(rest_task, I, q_rest - q);
+  };
+  auto points_at = [&](const VecX& q, std::vector<P3>& points) { author.trial_points(q, points); };
+  std::vector<VecX> keys = {q_rest};
+  std::vector<topocoords::KeyframeResult<double>> authored;
+  int reached = 0;
+  for (std::size_t k = 0; k < kHolds.size(); ++k) {
+    body.set_partner(partner.chains(static_cast<Eigen::Index>(k + 1) * kSegmentFrames));
+    for (int t : writhe_task) author.step.set_weight(t, 0.0);
+    std::vector<topocoords::KeyframeTarget<double>> t;
+    for (const auto& target : kHolds[k].targets) {
+      author.step.set_weight(writhe_task[target.first], 10.0);
+      t.push_back(topocoords::KeyframeTarget<double>::writhe(writhe_task[target.first], target.second));
+    }
+    authored.push_back(topocoords::make_keyframe(author.step, t, keys.back(), load,
+                                                 topocoords::KeyframeAuthoringOptions<double>(),
+                                                 [](int, const VecX&) {}, points_at));
+    if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
+    keys.push_back(authored.back().q);
+  }
+
+  // ---- topology-space motion against the captured defender, timed: median of 5 runs ----
+  std::vector<double> ms;
+  TopologyRun run;
+  for (int r = 0; r < 5; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    run = run_topology(body, partner, keys);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  const double synthesis_ms = ms[2];
+  const ex::Motion& topo = run.motion;
+
+  // ---- measurements ----
+  const int contacts = topo.count_contacts(pairs, radii);
+  const double min_distance = topo.min_swept_clearance(pairs, radii);
+  double max_keyframe_error = 0, max_density_error = 0, max_center_error = 0;
+  std::vector<std::vector<Coords>> at_key, want_key;
+  for (std::size_t k = 0; k < run.last_stepped.size(); ++k) {
+    body.set_partner(partner.chains(static_cast<Eigen::Index>(k + 1) * kSegmentFrames));
+    want_key.push_back(tracked_coords(body.points(keys[k + 1])));
+    at_key.push_back(tracked_coords(body.points(run.last_stepped[k])));
+    for (std::size_t p = 0; p < kTracked.size(); ++p) {
+      max_keyframe_error = std::max(max_keyframe_error, std::abs(at_key[k][p].writhe - want_key[k][p].writhe));
+      if (std::abs(want_key[k][p].writhe) < 0.1) continue;  // no twist axis: density and centre say nothing
+      max_density_error = std::max(max_density_error, std::abs(topocoords::density_difference(at_key[k][p].density, want_key[k][p].density)));
+      max_center_error = std::max(max_center_error, (at_key[k][p].center - want_key[k][p].center).cwiseAbs().maxCoeff());
+    }
+  }
+  // hold_writhe_min: over the segments whose two keyframes both hold the pair
+  const auto target_of = [](std::size_t key, std::size_t pair) {  // key 0 = rest: no target
+    if (key == 0) return 0.0;
+    for (const auto& t : kHolds[key - 1].targets)
+      if (t.first == pair) return t.second;
+    return 0.0;
+  };
+  double hold_writhe_min = std::numeric_limits<double>::infinity();
+  for (std::size_t f = 1; f < topo.frames(); ++f) {
+    const auto seg = std::min<std::size_t>(static_cast<std::size_t>(std::max(0.0, std::ceil(run.clip_time[f]) - 1) / kSegmentFrames),
+                                           kHolds.size() - 1);
+    for (std::size_t p = 0; p < kTracked.size(); ++p) {
+      if (std::abs(target_of(seg, p)) < kHoldTarget || std::abs(target_of(seg + 1, p)) < kHoldTarget) continue;
+      const double w = topocoords::writhe(topo.chain(f, kTracked[p].first), topo.chain(f, kTracked[p].second));
+      hold_writhe_min = std::min(hold_writhe_min, std::abs(w));
+    }
+  }
+
+  if (std::getenv("FN_DEBUG")) {
+    for (const auto& p : pairs) {
+      const auto ev = topo.contact_events(p.first, p.second, radii[p.first] + radii[p.second]);
+      std::printf("pair %zu-%zu: %zu contacts:", p.first, p.second, ev.size());
+      for (const auto& e : ev) std::printf(" %zu(clip %.2f)", e.frame, run.clip_time[e.frame]);
+      std::printf("\n");
+    }
+  }
+  if (!opt.quiet) {
+    std::printf("full_nelson: Fig. 12, 13b of Ho & Komura 2009 (attacker: the humanoid, arms moving; defender: "
+                "captured, CMU subject 2 trial 5, %ld frames at 30 fps, scaled 0.85; capsules %.2f / %.2f m)\n\n",
+                static_cast<long>(partner.frames()), ex::kNelsonArmRadius, ex::kNelsonTorsoRadius);
+    std::printf("keyframe                        clip frame  targets                    status     frames  "
+                "w AL-DL  w AL-DR  w AR-DL  w AR-DR  w AL-DT  w AR-DT\n");
+    for (std::size_t k = 0; k <= authored.size(); ++k) {
+      body.set_partner(partner.chains(static_cast<Eigen::Index>(k) * kSegmentFrames));
+      const auto c = tracked_coords(body.points(keys[k]));
+      std::string tw;
+      if (k > 0)
+        for (const auto& t : kHolds[k - 1].targets) {
+          char one[32];
+          std::snprintf(one, sizeof one, "%s %+.2f  ", kTrackedNames[t.first], t.second);
+          tw += one;
+        }
+      std::printf("%zu %-30s %5zu     %-26s %-10s %6s  %+6.3f   %+6.3f   %+6.3f   %+6.3f   %+6.3f   %+6.3f\n", k,
+                  k == 0 ? "rest (arms down, behind)" : kHolds[k - 1].name, k * static_cast<std::size_t>(kSegmentFrames),
+                  tw.c_str(), k == 0 ? "" : topocoords::to_string(authored[k - 1].status),
+                  k == 0 ? "" : std::to_string(authored[k - 1].frames).c_str(), c[0].writhe, c[1].writhe, c[2].writhe,
+                  c[3].writhe, c[4].writhe, c[5].writhe);
+    }
+    std::printf("\nat each keyframe's last stepped frame of the topology motion (w d c; target = the keyframe's):\n");
+    for (std::size_t k = 0; k < at_key.size(); ++k)
+      for (std::size_t p = 0; p < kTracked.size(); ++p)
+        if (std::abs(want_key[k][p].writhe) >= 0.1)
+          std::printf("  K%zu %s  %s   target %s\n", k + 1, kTrackedNames[p], fmt(at_key[k][p]).c_str(), fmt(want_key[k][p]).c_str());
+    const Pairs attacker(pairs.begin(), pairs.begin() + 3), across(pairs.begin() + 3, pairs.end());
+    std::printf("\n%zu frames (%zu steps, %d per clip frame, and %zu snaps); contacts: attacker with itself %d, "
+                "with the defender %d; min clearance %+.4f m; %d steps not Solved, %d backtracks\n",
+                topo.frames(), topo.frames() - 1 - run.segments.size(), kSubsteps, run.segments.size(), topo.count_contacts(attacker, radii),
+                topo.count_contacts(across, radii), min_distance, run.not_solved, run.backtracks);
+    for (std::size_t k = 0; k < run.segments.size(); ++k)
+      std::printf("  segment %zu: %d steps, gap to the keyframe before its snap %.1e rad\n", k + 1, run.segments[k].frames,
+                  run.segments[k].max_pose_gap);
+    std::printf("keyframe errors (bars: writhe 0.05): writhe %.4f; of the held pairs (|w_k| >= 0.1): density %.4f rad, "
+                "centre %.3f segments; hold writhe >= %.3f; synthesis %.1f ms (median of 5)\n",
+                max_keyframe_error, max_density_error, max_center_error, hold_writhe_min, synthesis_ms);
+  }
+  if (!opt.frames_path.empty()) {
+    ex::SidecarInfo info = ex::sidecar_for(topo, "full_nelson: topology-space holds against a captured defender",
+                                           body.names, kTracked, std::vector<bool>(6, false));
+    info.radii = radii;
+    if (!ex::write_motion(opt.frames_path, topo, info)) return 1;
+    if (!opt.quiet) std::printf("wrote %s (and its .json)\n", opt.frames_path.c_str());
+  }
+  if (!opt.svg_path.empty()) {
+    ex::SvgOptions so;
+    so.title = "Full Nelson: holds authored in topology space, kept against a captured defender (Ho & Komura 2009, Fig. 12, 13b)";
+    char sub[200];
+    std::snprintf(sub, sizeof sub, "rest -> left hook -> both hooks -> left lets go -> deeper -> full hold; the defender "
+                  "punches (CMU 02_05). %d contacts.", contacts);
+    so.subtitle = sub;
+    std::vector<std::size_t> shown = {0};
+    std::size_t at = 0;
+    for (const auto& sgm : run.segments) {
+      at += static_cast<std::size_t>(sgm.frames) + 1;  // the steps and the snap
+      shown.push_back(at);
+    }
+    if (std::getenv("FN_SHOW")) { shown.clear(); for (const char* p = std::getenv("FN_SHOW"); *p;) { char* e; shown.push_back(std::strtoul(p, &e, 10)); p = *e ? e + 1 : e; } }
+    so.row_frames = {shown};
+    so.row_titles = {"from behind the attacker, on its right: the keyframes' frames (the defender in its clip's pose there)"};
+    so.chain_names = body.names;
+    so.view = ex::view_from(20, -140);
+    if (!ex::svg_motions({&topo}, so).write(opt.svg_path)) {
+      std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
+      return 1;
+    }
+    if (!opt.quiet) std::printf("wrote %s\n", opt.svg_path.c_str());
+  }
+  const bool ok = reached == 5 && contacts == 0 && max_keyframe_error <= 0.05;
+  std::printf("RESULT full_nelson keyframes=5 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f contacts=%d "
+              "min_distance=%.4f synthesis_ms=%.1f partner=captured\n",
+              reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms);
+  return ok ? 0 : 1;
+}
