@@ -9,7 +9,8 @@ foreach(_src IN LISTS _tc_bench_sources)
   add_executable(${_name} "${_src}")
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
                                          topocoords_instantiations benchmark::benchmark)
-  target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  # bench_step times the examples' scenes (examples/common/*_scene.hpp)
+  target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/examples")
 endforeach()
 
 # bench_qp reports the Ipopt adapter beside the built-in solver when topocoords::ipopt exists.

@@ -12,6 +12,9 @@
 //               against the defender's head-to-hand path of the same side, both tracked; all
 //               four feet held; guards: attacker arms against the defender's torso.
 //                                                                            Target <= 300 us.
+//   chair       the chair example's frame (examples/common/chair_scene.hpp): both arms and the
+//               torso against a chair of 18 pipes, all 39 pairs tracked (w, d, c) and guarded,
+//               certified on the forward kinematics.
 // Every scene runs as the step's defaults have it — the distance guard on every named pair and
 // each step certified on the linear prediction — and, as the baseline in the same binary,
 // `_unguarded` (guard and certification off: the step before the contact-safety issue);
@@ -31,11 +34,14 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "common/chair_scene.hpp"
+#include "topocoords/keyframe.hpp"
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
@@ -283,14 +289,12 @@ Scene unguarded(Scene s) {
   return s;
 }
 
-void run(benchmark::State& state, Scene s) {
-  VecX q = s.q0;
+/// Per-frame counters of a frame loop, averaged over its frames.
+struct FrameCounters {
   double writhe = 0, qp = 0, assemble = 0, iters = 0, frames = 0, failed = 0;
   double guard_rows = 0, resolves = 0, backtracks = 0;
-  for (auto _ : state) {
-    const VecX& dq = s.frame(q);
-    benchmark::DoNotOptimize(dq.data());
-    const auto& rep = s.step.report();
+
+  void add(const topocoords::StepReport<double>& rep) {
     writhe += rep.time_writhe;
     qp += rep.time_qp;
     assemble += rep.time_assemble;
@@ -300,22 +304,83 @@ void run(benchmark::State& state, Scene s) {
     resolves += rep.certify_resolves + rep.guard_resolves;
     backtracks += rep.backtracks;
     frames += 1;
-    q += dq;
-    if (static_cast<long>(frames) % 200 == 0) q = s.q0;  // keep the pose moving
   }
-  const double f = std::max(frames, 1.0);
-  state.counters["writhe_us"] = 1e6 * writhe / f;
-  state.counters["assemble_us"] = 1e6 * assemble / f;
-  state.counters["qp_us"] = 1e6 * qp / f;
-  state.counters["qp_iters"] = iters / f;
-  state.counters["not_solved"] = failed / f;
-  state.counters["guard_rows"] = guard_rows / f;
-  state.counters["resolves"] = resolves / f;
-  state.counters["backtracks"] = backtracks / f;
-  state.counters["nq"] = static_cast<double>(s.tree.num_coordinates());
-  state.counters["pen_rows"] = static_cast<double>(s.step.problem().C.rows());
-  state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
-  state.counters["skipped_pairs"] = static_cast<double>(s.step.report().skipped_pairs);
+  void write(benchmark::State& state, const topocoords::TopologyStep<double>& step) const {
+    const double f = std::max(frames, 1.0);
+    state.counters["writhe_us"] = 1e6 * writhe / f;
+    state.counters["assemble_us"] = 1e6 * assemble / f;
+    state.counters["qp_us"] = 1e6 * qp / f;
+    state.counters["qp_iters"] = iters / f;
+    state.counters["not_solved"] = failed / f;
+    state.counters["guard_rows"] = guard_rows / f;
+    state.counters["resolves"] = resolves / f;
+    state.counters["backtracks"] = backtracks / f;
+    state.counters["nq"] = static_cast<double>(step.num_coordinates());
+    state.counters["pen_rows"] = static_cast<double>(step.problem().C.rows());
+    state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
+    state.counters["skipped_pairs"] = static_cast<double>(step.report().skipped_pairs);
+  }
+};
+
+void run(benchmark::State& state, Scene s) {
+  VecX q = s.q0;
+  FrameCounters counters;
+  for (auto _ : state) {
+    const VecX& dq = s.frame(q);
+    benchmark::DoNotOptimize(dq.data());
+    counters.add(s.step.report());
+    q += dq;
+    if (static_cast<long>(counters.frames) % 200 == 0) q = s.q0;  // keep the pose moving
+  }
+  counters.write(state, s.step);
+}
+
+/// The chair example's topology-space frame (examples/common/chair_scene.hpp): the humanoid's
+/// arms and torso against the 18 pipes, pair tracking of all 39 pairs (weight 10) towards the
+/// first keyframe's writhe matrices (both forearms over the top rail, authored once before the
+/// loop by make_keyframe as in the example), every pair guarded, each step certified on the
+/// forward kinematics; from the rest pose, back to it every 60 frames.
+void BM_Step_chair(benchmark::State& state) {
+  namespace ex = topocoords_examples;
+  ex::ChairBody body(ex::make_chair());
+  const auto pairs = ex::chair_pairs(body.num_pipes());
+  const VecX q_rest = body.rest_pose();
+  VecX key;
+  {
+    ex::ChairStep author(body);
+    const int left = author.step.add_writhe_tracking({{author.chain[0], author.chain[3 + 13]}}, {1.0}, 10.0);
+    const int right = author.step.add_writhe_tracking({{author.chain[1], author.chain[3 + 13]}}, {1.0}, 10.0);
+    author.step.add_guard_pair(author.chain[0], author.chain[1]);
+    const auto result = topocoords::make_keyframe(
+        author.step,
+        {topocoords::KeyframeTarget<double>::writhe(left, 0.3), topocoords::KeyframeTarget<double>::writhe(right, 0.3)},
+        q_rest, [&](const VecX& q) { author.load(q); }, topocoords::KeyframeAuthoringOptions<double>(),
+        [](int, const VecX&) {}, [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& p) { author.trial_points(q, p); });
+    if (result.status != topocoords::KeyframeStatus::Reached) {
+      state.SkipWithError("chair: the keyframe was not authored");
+      return;
+    }
+    key = result.q;
+  }
+  ex::ChairStep s(body);
+  const auto P = body.points(key);
+  for (const auto& p : pairs) {
+    const int t = s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0);
+    s.step.set_target(t, topocoords::writhe_matrix(P[p.first], P[p.second]));
+  }
+  auto points_at = [&](const VecX& trial, std::vector<Eigen::Matrix3Xd>& points) { s.trial_points(trial, points); };
+  VecX q = q_rest;
+  FrameCounters counters;
+  for (auto _ : state) {
+    s.load(q);
+    const VecX& dq = s.step.solve(q, points_at);
+    benchmark::DoNotOptimize(dq.data());
+    counters.add(s.step.report());
+    q += dq;
+    if (static_cast<long>(counters.frames) % 60 == 0) q = q_rest;
+  }
+  counters.write(state, s.step);
+  state.counters["pairs"] = static_cast<double>(pairs.size());
 }
 
 void run_fk(benchmark::State& state, Scene s) {
@@ -379,6 +444,7 @@ BENCHMARK(BM_Step_octopus288_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_chair)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_two_humans)->Unit(benchmark::kMicrosecond);
 

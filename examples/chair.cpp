@@ -1,0 +1,372 @@
+// examples/chair.cpp — Fig. 14 (left) and 15 of Ho & Komura 2009: a character holding a chair
+// and re-holding it. The chair is 18 pipes (constant chains); five keyframes of the arms are
+// authored in topology space by changing the writhes of arm–pipe pairs (make_keyframe), then
+// interpolated in topology space (track_keyframes: the full coordinates of every arm–pipe,
+// arm–arm and arm–torso pair) and, for comparison, in joint space.
+//
+//   chair                     the table and the RESULT line
+//   chair --svg PATH          also a picture: one row per motion
+//   chair --frames PATH       also both motions as CSV "frame,chain,point,x,y,z": PATH with its
+//                             stem suffixed _joint and _topology, each with a sidecar
+//   chair --quiet             only the RESULT line
+//
+// The scene (examples/common/chair_scene.hpp, shared with bench_step's chair row): the
+// library's humanoid (42 coordinates, pelvis fixed, trunk and legs frozen by step limits: the
+// arms move, 16 coordinates), paths left arm, right arm (shoulder -> hand tip, capsules 0.04 m)
+// and torso (pelvis -> head top, 0.09 m); the chair held in front of the body at hip height,
+// its back towards the character, pipes of radius 0.015 m as objects of the same Paths.
+//
+//   authoring   keyframe k from keyframe k - 1 (the first from the rest pose) by make_keyframe:
+//               one writhe task per arm–pipe pair (weight 10 on the pairs a keyframe targets,
+//               0 on the others, which stay guarded), guards arm–arm and arm–torso, a soft pull
+//               towards the rest pose (weight 0.005), joint limits, trust region 0.05 rad, each
+//               step certified on the forward kinematics.
+//   topology    track_keyframes rest -> K1 .. K5, 60 steps a segment plus up to 40 settling
+//               steps; pair tracking (weight 10) of all 39 pairs with the keyframes' own writhe
+//               matrices, a soft pose pull towards the segment's keyframe (weight 10 t^2).
+//   joint       interpolate_joints between the same keyframes, 60 frames a segment.
+//
+// Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
+// contacts = frame pairs whose swept motion cannot be certified to keep two capsules apart, over
+// the 39 pairs; min_distance = the certified minimum clearance (surface to surface) over the
+// topology motion; max_keyframe_error = the largest |w - w_k| over the 39 pairs at each
+// keyframe's last stepped frame (before the segment's snap), bar 0.05 (density and centre
+// errors are printed); synthesis_ms = the topology motion's computation, median of 5 runs.
+//
+// Last line: RESULT chair keyframes=5 reached=.. max_keyframe_error=.. contacts=..
+//            joint_contacts=.. min_distance=.. synthesis_ms=.. pipes=18
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "common/chair_scene.hpp"
+#include "common/motion.hpp"
+#include "common/sidecar.hpp"
+#include "topocoords/coordinates.hpp"
+#include "topocoords/interpolate.hpp"
+#include "topocoords/keyframe.hpp"
+#include "topocoords/step.hpp"
+#include "topocoords/writhe.hpp"
+
+namespace {
+
+using Coords = topocoords::TopologyCoordinates<double>;
+using VecX = Eigen::VectorXd;
+using P3 = Eigen::Matrix3Xd;
+namespace ex = topocoords_examples;
+using Pairs = std::vector<std::pair<std::size_t, std::size_t>>;
+
+/// One authored keyframe: its name and its writhe targets, (arm 0/1, pipe index, w).
+struct Hold {
+  const char* name;
+  std::vector<std::pair<std::pair<int, int>, double>> targets;
+};
+
+// Pipe indices of make_chair().
+/// Pairs with |w| at least this at a keyframe count as held: their density and centre errors
+/// are reported (a pair with w near 0 has no twist axis, its density is arbitrary).
+constexpr double kHeld = 0.1;
+
+constexpr int kUprightLeft = 9, kUprightRight = 10, kRailMiddle = 12, kRailTop = 13;
+
+/// K1: both forearms hooked over the top rail; K2: the left arm lets go of the rail and wraps
+/// the left upright from outside; K3: the right arm the right upright; K4: the left arm reaches
+/// down over the middle rail (its wrap of the upright free to follow); K5: the right arm too.
+const std::vector<Hold> kHolds = {
+    {"both hands over the top rail", {{{0, kRailTop}, 0.30}, {{1, kRailTop}, 0.30}}},
+    {"left arm round the left upright", {{{0, kUprightLeft}, -0.30}, {{1, kRailTop}, 0.30}}},
+    {"right arm round the right upright", {{{0, kUprightLeft}, -0.30}, {{1, kUprightRight}, 0.30}}},
+    {"left arm over the middle rail", {{{0, kRailMiddle}, 0.22}, {{1, kUprightRight}, 0.30}}},
+    {"right arm over the middle rail", {{{0, kRailMiddle}, 0.22}, {{1, kRailMiddle}, 0.22}}},
+};
+
+std::vector<Coords> pair_coords(const std::vector<P3>& P, const Pairs& pairs) {
+  std::vector<Coords> c;
+  for (const auto& p : pairs) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
+  return c;
+}
+
+/// The topology-space motion through the keyframes: frame 0 = keys[0], one frame per step,
+/// each segment's snap to its keyframe; the last stepped pose of each segment.
+struct TopologyRun {
+  ex::Motion motion;
+  std::vector<VecX> last_stepped;
+  std::vector<topocoords::SegmentResult<double>> segments;
+  int not_solved = 0, backtracks = 0;
+};
+
+TopologyRun run_topology(ex::ChairBody& body, const std::vector<VecX>& keys, const Pairs& pairs) {
+  ex::ChairStep s(body);
+  std::vector<int> tasks;
+  for (const auto& p : pairs) tasks.push_back(s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0));
+  topocoords::KeyframeTrackingOptions<double> options;
+  options.frames = 60;
+  options.pose_task = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.0);
+  options.pose_weight = 10.0;
+  options.settle_frames = 40;
+  options.settle_tolerance = 1e-3;
+  std::vector<std::vector<Coords>> coordinates;
+  for (const VecX& q : keys) {
+    const auto P = body.points(q);
+    coordinates.push_back(pair_coords(P, pairs));
+    std::vector<Eigen::MatrixXd> T;
+    for (const auto& p : pairs) T.push_back(topocoords::writhe_matrix(P[p.first], P[p.second]));
+    options.keyframe_matrices.push_back(T);
+  }
+  auto load = [&](const VecX& q) { s.load(q); };
+  auto points_at = [&](const VecX& q, std::vector<P3>& points) { s.trial_points(q, points); };
+  TopologyRun run;
+  run.motion.add_frame(body.points(keys[0]));
+  run.last_stepped.resize(keys.size() - 1);
+  int segment_seen = 0;
+  auto record = [&](int segment, int, const VecX& q) {
+    if (segment != segment_seen) {  // the previous segment ended with its snap
+      run.motion.add_frame(body.points(keys[static_cast<std::size_t>(segment)]));
+      segment_seen = segment;
+    }
+    run.last_stepped[static_cast<std::size_t>(segment)] = q;
+    run.motion.add_frame(body.points(q));
+    const auto& r = s.step.report();
+    if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
+    run.backtracks += r.backtracks;
+  };
+  run.segments = topocoords::track_keyframes(s.step, tasks, keys, coordinates, load, options, record, points_at);
+  run.motion.add_frame(body.points(keys.back()));  // the last snap
+  return run;
+}
+
+ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title, const ex::ChairBody& body, const Pairs& pairs) {
+  ex::SidecarInfo s = ex::sidecar_for(m, title, body.names, pairs, std::vector<bool>(body.path.size(), false));
+  s.radii = ex::chair_radii(body.num_pipes());
+  return s;
+}
+
+/// Runs of consecutive frame pairs with a contact, "a-b, c-d".
+std::string contact_runs(const ex::Motion& m, const Pairs& pairs, const std::vector<double>& radii) {
+  std::vector<std::size_t> frames;
+  for (const auto& p : pairs)
+    for (const auto& e : m.contact_events(p.first, p.second, radii[p.first] + radii[p.second])) frames.push_back(e.frame);
+  std::sort(frames.begin(), frames.end());
+  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+  std::string runs;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    char buf[48];
+    if (i == 0 || frames[i] != frames[i - 1] + 1) {
+      std::snprintf(buf, sizeof buf, "%s%zu", runs.empty() ? "" : ", ", frames[i]);
+      runs += buf;
+    }
+    if (i + 1 == frames.size() || frames[i + 1] != frames[i] + 1) {
+      std::snprintf(buf, sizeof buf, "-%zu", frames[i] + 1);
+      runs += buf;
+    }
+  }
+  return runs.empty() ? "none" : runs;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const ex::Options opt = ex::parse_options(argc, argv, "[--frames PATH] [--svg PATH] [--quiet]");
+  if (opt.help) return 0;
+  if (!opt.ok) return 2;
+  ex::ChairBody body(ex::make_chair());
+  const std::size_t pipes = body.num_pipes();
+  const Pairs pairs = ex::chair_pairs(pipes);
+  const std::vector<double> radii = ex::chair_radii(pipes);
+  const VecX q_rest = body.rest_pose();
+
+  // ---- authoring: five keyframes, each from the one before, from arm–pipe writhe targets ----
+  ex::ChairStep author(body);
+  std::vector<std::vector<int>> writhe_task(2, std::vector<int>(pipes));
+  for (int arm = 0; arm < 2; ++arm)
+    for (std::size_t k = 0; k < pipes; ++k) {
+      const int t = author.step.add_writhe_tracking({{author.chain[static_cast<std::size_t>(arm)], author.chain[3 + k]}}, {1.0}, 0.0);
+      author.step.set_writhe_target(t, 0.0);
+      writhe_task[static_cast<std::size_t>(arm)][k] = t;
+    }
+  for (const auto& p : {std::make_pair(0, 1), std::make_pair(0, 2), std::make_pair(1, 2)})
+    author.step.add_guard_pair(author.chain[static_cast<std::size_t>(p.first)], author.chain[static_cast<std::size_t>(p.second)]);
+  const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
+  auto load = [&](const VecX& q) {
+    author.load(q);
+    author.step.set_kinematic_rows(rest_task, I, q_rest - q);
+  };
+  auto points_at = [&](const VecX& q, std::vector<P3>& points) { author.trial_points(q, points); };
+  std::vector<VecX> keys = {q_rest};
+  std::vector<topocoords::KeyframeResult<double>> authored;
+  int reached = 0;
+  for (const Hold& hold : kHolds) {
+    for (const auto& row : writhe_task)
+      for (int t : row) author.step.set_weight(t, 0.0);
+    std::vector<topocoords::KeyframeTarget<double>> t;
+    for (const auto& target : hold.targets) {
+      const int task = writhe_task[static_cast<std::size_t>(target.first.first)][static_cast<std::size_t>(target.first.second)];
+      author.step.set_weight(task, 10.0);
+      t.push_back(topocoords::KeyframeTarget<double>::writhe(task, target.second));
+    }
+    authored.push_back(topocoords::make_keyframe(author.step, t, keys.back(), load,
+                                                 topocoords::KeyframeAuthoringOptions<double>(),
+                                                 [](int, const VecX&) {}, points_at));
+    if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
+    keys.push_back(authored.back().q);
+  }
+
+  // ---- joint-space motion ----
+  ex::Motion joint;
+  const int segment_frames = 60;
+  joint.add_frame(body.points(keys[0]));
+  for (std::size_t k = 0; k + 1 < keys.size(); ++k)
+    for (int f = 1; f <= segment_frames; ++f)
+      joint.add_frame(body.points(topocoords::interpolate_joints(keys[k], keys[k + 1], static_cast<double>(f) / segment_frames)));
+
+  // ---- topology-space motion, timed: median of 5 runs ----
+  std::vector<double> ms;
+  TopologyRun run;
+  for (int r = 0; r < 5; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    run = run_topology(body, keys, pairs);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  const double synthesis_ms = ms[2];
+  const ex::Motion& topo = run.motion;
+
+  // ---- measurements ----
+  const Pairs body_pairs(pairs.begin(), pairs.begin() + 3), pipe_pairs(pairs.begin() + 3, pairs.end());
+  const int contacts = topo.count_contacts(pairs, radii);
+  const int joint_contacts = joint.count_contacts(pairs, radii);
+  const double min_distance = topo.min_swept_clearance(pairs, radii);
+  const double joint_min = joint.min_swept_clearance(pairs, radii);
+  double max_keyframe_error = 0, max_density_error = 0, max_center_error = 0;
+  std::size_t worst_pair = 0;
+  for (std::size_t k = 0; k < run.last_stepped.size(); ++k) {
+    const auto want = pair_coords(body.points(keys[k + 1]), pairs);
+    const auto got = pair_coords(body.points(run.last_stepped[k]), pairs);
+    for (std::size_t p = 0; p < pairs.size(); ++p) {
+      const double e = std::abs(got[p].writhe - want[p].writhe);
+      if (e > max_keyframe_error) max_keyframe_error = e, worst_pair = p;
+      if (std::abs(want[p].writhe) < kHeld) continue;  // no axis: density and centre say nothing
+      max_density_error = std::max(max_density_error, std::abs(topocoords::density_difference(got[p].density, want[p].density)));
+      max_center_error = std::max(max_center_error, (got[p].center - want[p].center).cwiseAbs().maxCoeff());
+    }
+  }
+
+  if (!opt.quiet) {
+    std::printf("chair: Fig. 14 (left), 15 of Ho & Komura 2009 (the humanoid, 42 DOF, arms moving; a chair of %zu "
+                "pipes; capsules r = %.2f (arms), %.2f (torso), %.3f (pipes) m)\n\n",
+                pipes, ex::kChairArmRadius, ex::kChairTorsoRadius, ex::kChairPipeRadius);
+    std::printf("keyframe                           targets (arm / pipe: w)                        status   frames  "
+                "reached        largest |w| of each arm with a pipe\n");
+    for (std::size_t k = 0; k <= authored.size(); ++k) {
+      const auto P = body.points(keys[k]);
+      std::string tw, st = "", fr = "";
+      if (k > 0) {
+        for (const auto& target : kHolds[k - 1].targets) {
+          char one[64];
+          std::snprintf(one, sizeof one, "%s/%s %+.2f  ", target.first.first == 0 ? "L" : "R",
+                        body.names[3 + static_cast<std::size_t>(target.first.second)].c_str(), target.second);
+          tw += one;
+        }
+        st = topocoords::to_string(authored[k - 1].status);
+        fr = std::to_string(authored[k - 1].frames);
+      }
+      // what the targets reached, then each arm's largest |w| with any pipe
+      std::string got;
+      if (k > 0)
+        for (std::size_t i = 0; i < authored[k - 1].reached.size(); ++i) {
+          char one[16];
+          std::snprintf(one, sizeof one, "%+.3f ", authored[k - 1].reached[i].writhe);
+          got += one;
+        }
+      std::string largest;
+      for (std::size_t arm = 0; arm < 2; ++arm) {
+        std::size_t best = 0;
+        double bw = 0;
+        for (std::size_t i = 0; i < pipes; ++i) {
+          const double w = topocoords::writhe(P[arm], P[3 + i]);
+          if (std::abs(w) > std::abs(bw)) bw = w, best = i;
+        }
+        char one[64];
+        std::snprintf(one, sizeof one, "%s %s %+.3f  ", arm == 0 ? "L" : "R", body.names[3 + best].c_str(), bw);
+        largest += one;
+      }
+      std::printf("%zu %-34s %-46s %-8s %6s  %-14s %s\n", k, k == 0 ? "rest (arms down)" : kHolds[k - 1].name, tw.c_str(),
+                  st.c_str(), fr.c_str(), got.c_str(), largest.c_str());
+    }
+    std::printf("\n                 frames  contacts (body, arm-pipe)  min clearance (swept)\n");
+    std::printf("joint space     %6zu  %4d %4d                  %+.4f m\n", joint.frames(),
+                joint.count_contacts(body_pairs, radii), joint.count_contacts(pipe_pairs, radii), joint_min);
+    std::printf("topology space  %6zu  %4d %4d                  %+.4f m   (%d steps not Solved, %d backtracks)\n",
+                topo.frames(), topo.count_contacts(body_pairs, radii), topo.count_contacts(pipe_pairs, radii),
+                min_distance, run.not_solved, run.backtracks);
+    std::printf("  joint space: contacts between frames %s (keyframes at 60, 120, ..., 300)\n",
+                contact_runs(joint, pairs, radii).c_str());
+    for (std::size_t k = 0; k < run.segments.size(); ++k)
+      std::printf("  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n", k + 1,
+                  run.segments[k].frames, run.segments[k].settle_frames, run.segments[k].max_pose_gap);
+    std::printf("keyframe errors over the %zu pairs (bars: writhe 0.05): writhe %.4f (%s / %s); of the held pairs "
+                "(|w_k| >= %.1f): density %.4f rad, centre %.3f segments; synthesis %.1f ms (median of 5)\n",
+                pairs.size(), max_keyframe_error, body.names[pairs[worst_pair].first].c_str(),
+                body.names[pairs[worst_pair].second].c_str(), kHeld, max_density_error, max_center_error, synthesis_ms);
+  }
+  if (!opt.frames_path.empty()) {
+    const std::string jp = ex::frames_path_with_suffix(opt.frames_path, "_joint");
+    const std::string tp = ex::frames_path_with_suffix(opt.frames_path, "_topology");
+    if (!ex::write_motion(jp, joint, sidecar(joint, "chair: joint-space interpolation", body, pairs)) ||
+        !ex::write_motion(tp, topo, sidecar(topo, "chair: topology-space interpolation", body, pairs)))
+      return 1;
+    if (!opt.quiet) std::printf("wrote %s, %s (and their .json)\n", jp.c_str(), tp.c_str());
+  }
+  if (!opt.svg_path.empty()) {
+    ex::SvgOptions so;
+    so.title = "Chair: re-holding a chair of 18 pipes, keyframes authored in topology space (Ho & Komura 2009, Fig. 14, 15)";
+    char sub[200];
+    std::snprintf(sub, sizeof sub, "rest -> top rail -> left upright -> right upright -> middle rail (left, right). "
+                  "Joint space: %d contacts; topology space: %d.", joint_contacts, contacts);
+    so.subtitle = sub;
+    // Frame 0, in each segment the joint motion's deepest contact (the middle if it has none)
+    // and the topology motion's frame at the same fraction of its segment, and the last frame.
+    std::vector<std::size_t> joint_keys = {0}, topo_keys = {0};
+    std::size_t topo_start = 0;
+    for (std::size_t k = 0; k < run.segments.size(); ++k) {
+      const std::size_t j0 = k * static_cast<std::size_t>(segment_frames);
+      std::size_t pick = j0 + static_cast<std::size_t>(segment_frames) / 2;
+      double deepest = 1e300;
+      for (const auto& p : pairs)
+        for (const auto& e : joint.contact_events(p.first, p.second, radii[p.first] + radii[p.second]))
+          if (e.frame >= j0 && e.frame < j0 + static_cast<std::size_t>(segment_frames) && e.distance < deepest)
+            deepest = e.distance, pick = e.frame;
+      joint_keys.push_back(pick);
+      const double frac = static_cast<double>(pick - j0) / segment_frames;
+      topo_keys.push_back(topo_start + static_cast<std::size_t>(std::lround(frac * run.segments[k].frames)));
+      topo_start += static_cast<std::size_t>(run.segments[k].frames) + 1;  // the steps and the snap
+    }
+    joint_keys.push_back(joint.frames() - 1);
+    topo_keys.push_back(topo.frames() - 1);
+    so.row_frames = {joint_keys, topo_keys};
+    so.row_titles = {"joint-space linear interpolation: in each segment its deepest contact (arm through pipe)",
+                     "topology-space interpolation (eq. 9 steps), the same fraction of each segment: around the pipes"};
+    so.chain_names = body.names;
+    so.chain_names[3] = "chair (18 pipes)";
+    so.colours = {0, 1, 2};
+    so.colours.resize(body.path.size(), 8);
+    so.view = ex::view_from(20, -55);  // from the front right, a little above
+    if (!ex::svg_motions({&joint, &topo}, so).write(opt.svg_path)) {
+      std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
+      return 1;
+    }
+    if (!opt.quiet) std::printf("wrote %s\n", opt.svg_path.c_str());
+  }
+  const bool ok = reached == 5 && contacts == 0 && joint_contacts > 0 && max_keyframe_error <= 0.05;
+  std::printf("RESULT chair keyframes=5 reached=%d max_keyframe_error=%.4f contacts=%d joint_contacts=%d "
+              "min_distance=%.4f synthesis_ms=%.1f pipes=%zu\n",
+              reached, max_keyframe_error, contacts, joint_contacts, min_distance, synthesis_ms, pipes);
+  return ok ? 0 : 1;
+}
