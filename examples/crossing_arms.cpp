@@ -11,7 +11,8 @@
 //                                     its sidecar (.json: names, radii)
 //   crossing_arms --quiet             only the RESULT line
 //
-// The body (metres, radians, x forward, y to the left, z up): a fixed torso chain pelvis ->
+// The scene (examples/common/crossing_arms_scene.hpp, shared with planner_baseline). The body
+// (metres, radians, x forward, y to the left, z up): a fixed torso chain pelvis ->
 // chest -> neck -> head top (3 segments, a capsule of radius kTorsoRadius = 0.11 m), and two
 // arms (capsules of radius kArmRadius = 0.04 m), each shoulder (gimbal: yaw, pitch, twist) ->
 // elbow (revolute) -> wrist (universal) -> hand tip, i.e. 3 segments and 6 coordinates per arm,
@@ -62,6 +63,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "common/crossing_arms_scene.hpp"
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
 #include "topocoords/coordinates.hpp"
@@ -73,78 +75,20 @@
 namespace {
 
 using topocoords::TopologyCoordinates;
-using Vec3 = Eigen::Vector3d;
 using VecX = Eigen::VectorXd;
 using Coords = TopologyCoordinates<double>;
 namespace ex = topocoords_examples;
 
-constexpr double kArmRadius = 0.04;    // upper arm and forearm, one capsule radius per chain
-constexpr double kTorsoRadius = 0.11;  // chest depth about 0.22 m
+// The scene and its topology motion: examples/common/crossing_arms_scene.hpp (shared with
+// planner_baseline).
+constexpr double kArmRadius = ex::kCrossingArmsArmRadius;
+constexpr double kTorsoRadius = ex::kCrossingArmsTorsoRadius;
 /// Chains of both motions: 0 = left arm, 1 = right arm, 2 = torso.
-const std::vector<double> kRadii = {kArmRadius, kArmRadius, kTorsoRadius};
-const std::vector<std::pair<std::size_t, std::size_t>> kPairs = {{0, 1}, {0, 2}, {1, 2}};
-
-struct Body {
-  topocoords::KinematicTree<double> tree;
-  topocoords::PointChain<double> left, right, torso;
-  topocoords::KinematicState<double> ks;
-
-  /// Left arm, right arm, torso at q (3 x 4 each).
-  std::vector<Eigen::Matrix3Xd> points(const VecX& q) {
-    topocoords::forward_kinematics_into(tree, q, ks);
-    return {topocoords::chain_points(ks, left), topocoords::chain_points(ks, right),
-            topocoords::chain_points(ks, torso)};
-  }
-  Coords coords(const VecX& q) {
-    const auto P = points(q);
-    return topocoords::topology_coordinates(topocoords::writhe_matrix(P[0], P[1]));
-  }
-};
-
-Body make_body() {
-  Body b;
-  auto& t = b.tree;
-  const int pelvis = t.add_fixed(topocoords::kRootLink, Vec3(0, 0, 1.0), "pelvis");
-  const int chest = t.add_fixed(pelvis, Vec3(0, 0, 0.45), "chest");
-  const int neck = t.add_fixed(chest, Vec3(0, 0, 0.12), "neck");
-  const int head = t.add_fixed(neck, Vec3(0, 0, 0.25), "head_top");
-  b.torso = topocoords::point_path(t, pelvis, head);
-  for (int side = 0; side < 2; ++side) {
-    const double m = side == 0 ? 1.0 : -1.0;  // mirror through the xz-plane: axial x, z flip
-    const std::string p = side == 0 ? "l_" : "r_";
-    Eigen::Matrix3d sh;
-    sh.col(0) = Vec3(0, 0, m);   // yaw: + turns the arm outwards
-    sh.col(1) = Vec3(0, 1, 0);   // pitch: + turns the arm down
-    sh.col(2) = Vec3(m, 0, 0);   // twist about the upper arm
-    const int shoulder = t.add_gimbal(chest, Vec3(0, 0.2 * m, 0), sh, p + "shoulder");
-    const int elbow = t.add_revolute(shoulder, Vec3(0.30, 0, 0), Vec3(0, 0, -m), p + "elbow");
-    const int wrist = t.add_universal(elbow, Vec3(0.27, 0, 0), Vec3(0, 0, -m), Vec3(0, 1, 0),
-                                      p + "wrist");
-    const int tip = t.add_fixed(wrist, Vec3(0.09, 0, 0), p + "hand_tip");
-    VecX lo(3), hi(3);
-    lo << -1.2, -1.2, -1.0;
-    hi << 1.2, 1.5, 1.0;
-    t.set_limits(shoulder, lo, hi);
-    VecX elo(1), ehi(1);
-    elo << 0.0;
-    ehi << 2.6;
-    t.set_limits(elbow, elo, ehi);
-    VecX wlo(2), whi(2);
-    wlo << -1.0, -1.0;
-    whi << 1.0, 1.0;
-    t.set_limits(wrist, wlo, whi);
-    (side == 0 ? b.left : b.right) = topocoords::point_path(t, shoulder, tip);
-  }
-  return b;
-}
-
-/// q of one arm pose: shoulder yaw, pitch, twist, elbow, wrist (2), left arm first.
-VecX pose(double yaw_l, double pitch_l, double yaw_r, double pitch_r, double elbow) {
-  VecX q = VecX::Zero(12);
-  q.segment<6>(0) << yaw_l, pitch_l, 0, elbow, 0.15, 0;
-  q.segment<6>(6) << yaw_r, pitch_r, 0, elbow, 0.15, 0;
-  return q;
-}
+const std::vector<double>& kRadii = ex::kCrossingArmsRadii;
+const std::vector<std::pair<std::size_t, std::size_t>>& kPairs = ex::kCrossingArmsPairs;
+using Body = ex::CrossingArmsBody;
+using TopologyRun = ex::CrossingArmsTopologyRun;
+using FrameReport = ex::CrossingArmsFrameReport;
 
 double coord_error(const Coords& a, const Coords& b) {
   return std::max({std::abs(a.writhe - b.writhe),
@@ -157,97 +101,6 @@ std::string fmt_coords(const Coords& c) {
   std::snprintf(buf, sizeof buf, "%+7.3f %+6.3f (%+5.2f,%+5.2f)", c.writhe, c.density,
                 c.center(0), c.center(1));
   return buf;
-}
-
-/// What the step reported for one frame of the topology motion (frame 0 and the snap: none).
-struct FrameReport {
-  const char* status = "";
-  long guard_rows = 0, active_guard = 0;
-  int backtracks = 0;
-};
-
-/// The topology-space motion from q_A to q_B: frame 0 = q_A, one frame per step, the snap to q_B.
-struct TopologyRun {
-  ex::Motion motion;
-  topocoords::SegmentResult<double> segment;
-  VecX q_last_step;              // after the last step, before the snap
-  std::vector<double> target_w;  // per frame, the interpolated target writhe
-  std::vector<FrameReport> reports;
-  double max_penetration_excess = 0;
-  int not_solved = 0, backtracks = 0;
-};
-
-/// corrected: track_keyframes with the keyframes' own matrices and settling steps (the
-/// example's motion); otherwise track_keyframe_segment's behaviour (eq. (4) targets of the
-/// interpolated coordinates, no settling steps).
-TopologyRun run_topology(Body& body, const VecX& qA, const VecX& qB, bool corrected) {
-  const Eigen::Index nq = body.tree.num_coordinates();
-  const Coords cA = body.coords(qA), cB = body.coords(qB);
-  topocoords::TopologyStep<double> step(nq);
-  const int cl = step.add_chain(body.left.size(), body.left.coordinates());
-  const int cr = step.add_chain(body.right.size(), body.right.coordinates());
-  const int ct = step.add_constant_chain(body.torso.size());
-  step.set_chain_radius(cl, kArmRadius);
-  step.set_chain_radius(cr, kArmRadius);
-  step.set_chain_radius(ct, kTorsoRadius);
-  const int pair = step.add_pair_tracking(cl, cr, 20.0);
-  step.add_guard_pair(cl, ct);
-  step.add_guard_pair(cr, ct);
-  const int pose_task = step.add_kinematic_rows(nq, topocoords::KinematicMode::Soft, 0.0);
-  step.set_joint_limits(body.tree.lower_limits(), body.tree.upper_limits());
-  step.settings().max_step = 0.05;
-  auto load = [&](const VecX& q) {
-    topocoords::forward_kinematics_into(body.tree, q, body.ks);
-    step.set_chain(cl, topocoords::chain_points(body.ks, body.left),
-                   topocoords::chain_jacobian_compact(body.tree, body.ks, body.left));
-    step.set_chain(cr, topocoords::chain_points(body.ks, body.right),
-                   topocoords::chain_jacobian_compact(body.tree, body.ks, body.right));
-    step.set_chain_points(ct, topocoords::chain_points(body.ks, body.torso));
-  };
-  // The forward kinematics as the step's certification callback: chains cl, cr, ct at q_trial.
-  auto points_at = [&body](const VecX& q_trial, std::vector<Eigen::Matrix3Xd>& points) {
-    topocoords::forward_kinematics_into(body.tree, q_trial, body.ks);
-    topocoords::chain_points_into(body.ks, body.left, points[0]);
-    topocoords::chain_points_into(body.ks, body.right, points[1]);
-  };
-  TopologyRun run;
-  run.motion.add_frame(body.points(qA));
-  run.target_w.push_back(cA.writhe);
-  run.reports.emplace_back();
-  const int frames = 120;
-  auto record = [&](int, int f, const VecX& q) {
-    run.q_last_step = q;
-    run.motion.add_frame(body.points(q));
-    const double t = std::min(1.0, static_cast<double>(f) / frames);
-    run.target_w.push_back(topocoords::interpolate_coordinates(cA, cB, t).writhe);
-    const auto& r = step.report();
-    run.max_penetration_excess = std::max(run.max_penetration_excess, r.penetration_excess);
-    run.reports.push_back({topocoords::to_string(r.status), static_cast<long>(r.guard_rows),
-                           static_cast<long>(r.active_guard), r.backtracks});
-    if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
-    run.backtracks += r.backtracks;
-  };
-  // Without the correction: the defaults, i.e. exactly track_keyframe_segment (eq. (4)
-  // targets, no settling steps), with the same weights.
-  topocoords::KeyframeTrackingOptions<double> kopt;
-  kopt.frames = frames;
-  kopt.pose_task = pose_task;
-  kopt.pose_weight = 1.0;
-  if (corrected) {
-    kopt.settle_frames = 60;
-    kopt.settle_tolerance = 1e-4;
-    const auto PA = body.points(qA), PB = body.points(qB);
-    kopt.keyframe_matrices = {{topocoords::writhe_matrix(PA[0], PA[1])},
-                              {topocoords::writhe_matrix(PB[0], PB[1])}};
-  }
-  const auto results = topocoords::track_keyframes(step, std::vector<int>{pair},
-                                                   std::vector<VecX>{qA, qB}, {{cA}, {cB}}, load,
-                                                   kopt, record, points_at);
-  if (!results.empty()) run.segment = results.front();
-  run.motion.add_frame(body.points(qB));  // the snap
-  run.target_w.push_back(cB.writhe);
-  run.reports.emplace_back();
-  return run;
 }
 
 /// The sidecar of one motion: names, radii, the torso rigid, the arms' writhe.
@@ -267,10 +120,10 @@ int main(int argc, char** argv) {
   if (!opt.ok) return 2;
   const auto t_start = std::chrono::steady_clock::now();
 
-  Body body = make_body();
+  Body body = ex::make_crossing_arms_body();
   // Keyframe A: left forearm over the right (left upper arm pitched less down: higher hand).
-  const VecX qA = pose(-0.3, 0.2, -0.3, 0.55, 1.0);
-  const VecX qB = pose(-0.3, 0.55, -0.3, 0.2, 1.0);
+  const VecX qA = ex::crossing_arms_keyframe_a();
+  const VecX qB = ex::crossing_arms_keyframe_b();
   const Coords cA = body.coords(qA), cB = body.coords(qB);
 
   // ---- joint-space motion ----
@@ -282,10 +135,10 @@ int main(int argc, char** argv) {
   }
 
   // ---- topology-space motion ----
-  const TopologyRun run = run_topology(body, qA, qB, true);
+  const TopologyRun run = ex::run_crossing_arms_topology(body, qA, qB, true);
   // For comparison: track_keyframe_segment's behaviour (eq. (4) targets of the interpolated
   // coordinates, no settling steps), whose final snap to q_B jumps max_pose_gap.
-  const TopologyRun plain = run_topology(body, qA, qB, false);
+  const TopologyRun plain = ex::run_crossing_arms_topology(body, qA, qB, false);
   const ex::Motion& topo = run.motion;
   const auto& seg = run.segment;
   double max_track_w = 0;
