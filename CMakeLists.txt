@@ -33,6 +33,11 @@ option(TOPOCOORDS_CLANG_TIDY "Run clang-tidy on the headers through tests/tidy (
 # OFF skips it. Nothing is ever downloaded.
 set(TOPOCOORDS_WITH_IPOPT AUTO CACHE STRING "Ipopt QP adapter, topocoords::ipopt (AUTO, ON, OFF)")
 set_property(CACHE TOPOCOORDS_WITH_IPOPT PROPERTY STRINGS AUTO ON OFF)
+# OMPL for the planner_baseline example only (examples/planner_baseline.cpp: RRT-Connect in joint
+# space against topology-space synthesis): AUTO builds it when OMPL is found, ON requires OMPL,
+# OFF skips it. Never part of the library, never installed.
+set(TOPOCOORDS_WITH_OMPL AUTO CACHE STRING "OMPL for the planner_baseline example (AUTO, ON, OFF)")
+set_property(CACHE TOPOCOORDS_WITH_OMPL PROPERTY STRINGS AUTO ON OFF)
 
 include(GNUInstallDirs)
 
@@ -74,6 +79,51 @@ if(NOT _tc_ipopt_mode STREQUAL "OFF")
                         "ipopt (Debian: apt-get install coinor-libipopt-dev)")
   else()
     message(STATUS "topocoords: Ipopt not found: no topocoords::ipopt, its tests and benchmarks")
+  endif()
+endif()
+
+# topocoords_ompl: OMPL as found by its CMake config (Debian: libompl-dev, OMPL 1.5.2 at
+# /usr/share/ompl/cmake), for the planner_baseline example. An IMPORTED target, so OMPL's and
+# Boost's headers are SYSTEM includes and their warnings never fail a -Werror build; only
+# OMPL's own include directory and the ones outside the compiler's implicit directories are
+# used (Debian's config lists /usr/include, which must not become -isystem), and only libompl
+# is linked (its own dependencies come with the shared library).
+if(TOPOCOORDS_BUILD_EXAMPLES)
+  if(TOPOCOORDS_WITH_OMPL STREQUAL "AUTO")
+    set(_tc_ompl_mode AUTO)
+  elseif(TOPOCOORDS_WITH_OMPL)
+    set(_tc_ompl_mode REQUIRED)
+  else()
+    set(_tc_ompl_mode OFF)
+  endif()
+else()
+  set(_tc_ompl_mode OFF)
+endif()
+if(NOT _tc_ompl_mode STREQUAL "OFF")
+  find_package(ompl CONFIG QUIET)
+  set(_tc_ompl_library "")
+  if(OMPL_FOUND OR ompl_FOUND)
+    find_library(TOPOCOORDS_OMPL_LIBRARY NAMES ompl HINTS ${OMPL_LIBRARY_DIRS})
+    set(_tc_ompl_library "${TOPOCOORDS_OMPL_LIBRARY}")
+  endif()
+  find_path(TOPOCOORDS_BOOST_INCLUDE_DIR boost/version.hpp HINTS ${OMPL_INCLUDE_DIRS})
+  if(_tc_ompl_library AND OMPL_INCLUDE_DIR AND TOPOCOORDS_BOOST_INCLUDE_DIR)
+    set(_tc_ompl_includes "")
+    foreach(_dir IN LISTS OMPL_INCLUDE_DIR TOPOCOORDS_BOOST_INCLUDE_DIR)
+      if(NOT _dir IN_LIST CMAKE_CXX_IMPLICIT_INCLUDE_DIRECTORIES)
+        list(APPEND _tc_ompl_includes "${_dir}")
+      endif()
+    endforeach()
+    add_library(topocoords_ompl INTERFACE IMPORTED)
+    set_target_properties(topocoords_ompl PROPERTIES
+      INTERFACE_INCLUDE_DIRECTORIES "${_tc_ompl_includes}"
+      INTERFACE_LINK_LIBRARIES "${_tc_ompl_library}")
+    message(STATUS "topocoords: OMPL ${OMPL_VERSION} found: example planner_baseline")
+  elseif(_tc_ompl_mode STREQUAL "REQUIRED")
+    message(FATAL_ERROR "TOPOCOORDS_WITH_OMPL=${TOPOCOORDS_WITH_OMPL} but OMPL (with the Boost "
+                        "headers) is not found (Debian: apt-get install libompl-dev)")
+  else()
+    message(STATUS "topocoords: OMPL not found: no planner_baseline example")
   endif()
 endif()
 

@@ -1,7 +1,12 @@
 # Examples: every examples/<name>.cpp is the executable <name>. Each prints a table and, as its
 # last line, "RESULT <name> key=value ...". Shared helpers for the examples (CSV frames, SVG)
 # live in examples/common/ and are never part of the library.
+# planner_baseline needs OMPL: built only when the top level found it (TOPOCOORDS_WITH_OMPL).
 file(GLOB _tc_example_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+list(REMOVE_ITEM _tc_example_sources "${CMAKE_CURRENT_SOURCE_DIR}/planner_baseline.cpp")
+if(TARGET topocoords_ompl)
+  list(APPEND _tc_example_sources "${CMAKE_CURRENT_SOURCE_DIR}/planner_baseline.cpp")
+endif()
 foreach(_src IN LISTS _tc_example_sources)
   get_filename_component(_name "${_src}" NAME_WE)
   add_executable(${_name} "${_src}")
@@ -18,4 +23,9 @@ endforeach()
 if(TARGET topocoords::ipopt AND TARGET engine_integration)
   target_link_libraries(engine_integration PRIVATE topocoords::ipopt)
   target_compile_definitions(engine_integration PRIVATE TOPOCOORDS_EXAMPLE_HAVE_IPOPT=1)
+endif()
+
+# planner_baseline plans with OMPL (RRT-Connect).
+if(TARGET planner_baseline)
+  target_link_libraries(planner_baseline PRIVATE topocoords_ompl)
 endif()
