@@ -121,6 +121,7 @@ struct PlannerScene {
   Pairs tangle_pairs;                 // the pairs whose writhe the tangle measure follows
   std::pair<std::size_t, std::size_t> main_pair;  // the pair whose midpoint writhe is printed
   std::vector<std::string> chain_names;
+  std::string setup;  // how the keyframes were made (printed)
   /// Runs the scene's topology-space motion through the keyframes; returns its wall time in ms
   /// and, when out is not null, the motion.
   std::function<double(TopologyOutput*)> topology_synthesis;
@@ -135,6 +136,7 @@ PlannerScene crossing_arms_scene() {
   s.upper = body->tree.upper_limits();
   for (Eigen::Index i = 0; i < s.nq; ++i) s.moving.push_back(i);
   s.keyframes = {ex::crossing_arms_keyframe_a(), ex::crossing_arms_keyframe_b()};
+  s.setup = "keyframes A, B as crossing_arms";
   s.points = [body](const VecX& q) { return body->points(q); };
   s.radii = ex::kCrossingArmsRadii;
   s.contact_pairs = ex::kCrossingArmsPairs;
@@ -165,7 +167,10 @@ PlannerScene chair_scene() {
   // The arms: ChairStep freezes every coordinate before the left clavicle and from the left hip.
   for (Eigen::Index i = body->coordinate("l_clavicle", 0); i < body->coordinate("l_hip", 0); ++i)
     s.moving.push_back(i);
-  s.keyframes = ex::author_chair_keyframes(*body).q;
+  const ex::ChairKeyframes authored = ex::author_chair_keyframes(*body);
+  s.keyframes = authored.q;
+  s.setup = "rest pose + 5 keyframes authored as chair (make_keyframe), " + std::to_string(authored.reached) +
+            "/5 Reached";
   s.points = [body](const VecX& q) { return body->points(q); };
   s.radii = ex::chair_radii(body->num_pipes());
   s.contact_pairs = ex::chair_pairs(body->num_pipes());
@@ -346,6 +351,7 @@ struct SeedResult {
   std::size_t waypoints = 0, frames = 0;
   double length = 0;
   int contacts = 0;
+  double min_clearance = 0;
   Tangle tangle;
 };
 
@@ -353,6 +359,7 @@ struct SceneResult {
   std::vector<SeedResult> seeds;
   double topology_ms = 0;
   int topology_contacts = 0;
+  double topology_min_clearance = 0;
   Tangle topology_tangle;
   double keyframe_variation = 0;  // the floor of Tangle::variation: the keyframes' own changes
   std::size_t topology_frames = 0;
@@ -385,6 +392,7 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
   for (int r = 0; r < 5; ++r) ms.push_back(s.topology_synthesis(r == 4 ? &topo : nullptr));
   res.topology_ms = median(ms);
   res.topology_contacts = topo.motion.count_contacts(s.contact_pairs, s.radii);
+  res.topology_min_clearance = topo.motion.min_swept_clearance(s.contact_pairs, s.radii);
   res.topology_tangle = tangle(s, topo.motion, topo.query);
   res.topology_frames = topo.motion.frames();
 
@@ -419,14 +427,16 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
       sr.frames = d.motion.frames();
       sr.length = d.length;
       sr.contacts = d.motion.count_contacts(s.contact_pairs, s.radii);
+      sr.min_clearance = d.motion.min_swept_clearance(s.contact_pairs, s.radii);
       sr.tangle = tangle(s, d.motion, d.query);
     }
     if (!quiet) {
       std::printf("  %-14s seed %2ld: %s %d/%zu queries, %9.1f ms, %8ld validity checks", s.name.c_str(), seed,
                   sr.solved ? "solved" : "FAILED", sr.solved_queries, s.keyframes.size() - 1, sr.ms, sr.checks);
       if (sr.solved)
-        std::printf(", %3zu waypoints, %6.2f rad, %6zu frames drawn, %d swept contacts, tangle excursion %.3f",
-                    sr.waypoints, sr.length, sr.frames, sr.contacts, sr.tangle.excursion);
+        std::printf(", %3zu waypoints, %6.2f rad, %6zu frames drawn, %d swept contacts (min clearance %+.4f m), "
+                    "tangle excursion %.3f",
+                    sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion);
       std::printf("\n");
       std::fflush(stdout);
     }
@@ -489,7 +499,7 @@ int main(int argc, char** argv) {
     char med_s[32] = "none", ratio_s[32] = "none", exc_s[32] = "none";
     if (solved > 0) {
       std::snprintf(med_s, sizeof med_s, "%.1f", med);
-      std::snprintf(ratio_s, sizeof ratio_s, "%.1f", ratio);
+      std::snprintf(ratio_s, sizeof ratio_s, "%.3g", ratio);
       std::snprintf(exc_s, sizeof exc_s, "%.3f", *std::max_element(exc.begin(), exc.end()));
     }
     if (!opt.quiet) {
@@ -515,10 +525,16 @@ int main(int argc, char** argv) {
       const PlannerScene& s = scenes[i];
       const SceneResult& r = results[i];
       std::printf("  %-14s range %.3f rad; keyframes %s (limits, %zu contact pairs); frozen coordinates equal "
-                  "across keyframes to %.1e rad: %s; topology motion %zu frames, %d swept contacts\n",
+                  "across keyframes to %.1e rad: %s\n",
                   s.name.c_str(), r.range, r.keyframes_valid ? "valid" : "INVALID", s.contact_pairs.size(),
-                  r.max_frozen_gap, r.max_frozen_gap <= kFrozenTolerance ? "yes" : "NO", r.topology_frames,
-                  r.topology_contacts);
+                  r.max_frozen_gap, r.max_frozen_gap <= kFrozenTolerance ? "yes" : "NO");
+      std::vector<double> clear;
+      for (const SeedResult& sr : r.seeds)
+        if (sr.solved) clear.push_back(sr.min_clearance);
+      std::printf("  %-14s %s; topology motion %zu frames, %d swept contacts, min clearance %+.4f m; rrt min "
+                  "clearance (median over solved seeds) %+.4f m\n",
+                  "", s.setup.c_str(), r.topology_frames, r.topology_contacts, r.topology_min_clearance,
+                  median(clear));
       std::vector<double> var;
       for (const SeedResult& sr : r.seeds)
         if (sr.solved) var.push_back(sr.tangle.variation);
