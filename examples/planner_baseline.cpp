@@ -300,6 +300,7 @@ void draw_query(const PlannerScene& s, const std::vector<VecX>& w, int query, do
 /// the main pair's writhe at each query's middle frame.
 struct Tangle {
   double excursion = 0, variation = 0;
+  std::size_t worst = 0, worst_query = 0;  // the tangle pair and query of the largest excursion
   std::vector<double> mid_w;
 };
 
@@ -323,7 +324,8 @@ Tangle tangle(const PlannerScene& s, const ex::Motion& m, const std::vector<int>
       const double w = topocoords::writhe(m.chain(f, pr.first), m.chain(f, pr.second));
       const double lo = std::min(kw[q][p], kw[q + 1][p]), hi = std::max(kw[q][p], kw[q + 1][p]);
       const double out = w < lo ? lo - w : w > hi ? w - hi : 0.0;
-      t.excursion = std::max(t.excursion, out != out ? 1.0 : out);
+      const double e = out != out ? 1.0 : out;
+      if (e > t.excursion) t.excursion = e, t.worst = p, t.worst_query = q;
       if (f > 0) t.variation += std::abs(w - prev[p]);
       prev[p] = w;
     }
@@ -435,8 +437,10 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
                   sr.solved ? "solved" : "FAILED", sr.solved_queries, s.keyframes.size() - 1, sr.ms, sr.checks);
       if (sr.solved)
         std::printf(", %3zu waypoints, %6.2f rad, %6zu frames drawn, %d swept contacts (min clearance %+.4f m), "
-                    "tangle excursion %.3f",
-                    sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion);
+                    "tangle excursion %.3f (%s / %s, query %zu)",
+                    sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion,
+                    s.chain_names[s.tangle_pairs[sr.tangle.worst].first].c_str(),
+                    s.chain_names[s.tangle_pairs[sr.tangle.worst].second].c_str(), sr.tangle.worst_query + 1);
       std::printf("\n");
       std::fflush(stdout);
     }
