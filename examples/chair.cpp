@@ -45,6 +45,7 @@
 
 #include <Eigen/Core>
 
+#include "common/chair_motion.hpp"
 #include "common/chair_scene.hpp"
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
@@ -62,84 +63,9 @@ using P3 = Eigen::Matrix3Xd;
 namespace ex = topocoords_examples;
 using Pairs = std::vector<std::pair<std::size_t, std::size_t>>;
 
-/// One authored keyframe: its name and its writhe targets, (arm 0/1, pipe index, w).
-struct Hold {
-  const char* name;
-  std::vector<std::pair<std::pair<int, int>, double>> targets;
-};
-
-// Pipe indices of make_chair().
 /// Pairs with |w| at least this at a keyframe count as held: their density and centre errors
 /// are reported (a pair with w near 0 has no twist axis, its density is arbitrary).
 constexpr double kHeld = 0.1;
-
-constexpr int kUprightLeft = 9, kUprightRight = 10, kRailMiddle = 12, kRailTop = 13;
-
-/// K1: both forearms hooked over the top rail; K2: the left arm lets go of the rail and wraps
-/// the left upright from outside; K3: the right arm the right upright; K4: the left arm reaches
-/// down over the middle rail (its wrap of the upright free to follow); K5: the right arm too.
-const std::vector<Hold> kHolds = {
-    {"both hands over the top rail", {{{0, kRailTop}, 0.30}, {{1, kRailTop}, 0.30}}},
-    {"left arm round the left upright", {{{0, kUprightLeft}, -0.30}, {{1, kRailTop}, 0.30}}},
-    {"right arm round the right upright", {{{0, kUprightLeft}, -0.30}, {{1, kUprightRight}, 0.30}}},
-    {"left arm over the middle rail", {{{0, kRailMiddle}, 0.22}, {{1, kUprightRight}, 0.30}}},
-    {"right arm over the middle rail", {{{0, kRailMiddle}, 0.22}, {{1, kRailMiddle}, 0.22}}},
-};
-
-std::vector<Coords> pair_coords(const std::vector<P3>& P, const Pairs& pairs) {
-  std::vector<Coords> c;
-  for (const auto& p : pairs) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
-  return c;
-}
-
-/// The topology-space motion through the keyframes: frame 0 = keys[0], one frame per step,
-/// each segment's snap to its keyframe; the last stepped pose of each segment.
-struct TopologyRun {
-  ex::Motion motion;
-  std::vector<VecX> last_stepped;
-  std::vector<topocoords::SegmentResult<double>> segments;
-  int not_solved = 0, backtracks = 0;
-};
-
-TopologyRun run_topology(ex::ChairBody& body, const std::vector<VecX>& keys, const Pairs& pairs) {
-  ex::ChairStep s(body);
-  std::vector<int> tasks;
-  for (const auto& p : pairs) tasks.push_back(s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0));
-  topocoords::KeyframeTrackingOptions<double> options;
-  options.frames = 60;
-  options.pose_task = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.0);
-  options.pose_weight = 10.0;
-  options.settle_frames = 40;
-  options.settle_tolerance = 1e-3;
-  std::vector<std::vector<Coords>> coordinates;
-  for (const VecX& q : keys) {
-    const auto P = body.points(q);
-    coordinates.push_back(pair_coords(P, pairs));
-    std::vector<Eigen::MatrixXd> T;
-    for (const auto& p : pairs) T.push_back(topocoords::writhe_matrix(P[p.first], P[p.second]));
-    options.keyframe_matrices.push_back(T);
-  }
-  auto load = [&](const VecX& q) { s.load(q); };
-  auto points_at = [&](const VecX& q, std::vector<P3>& points) { s.trial_points(q, points); };
-  TopologyRun run;
-  run.motion.add_frame(body.points(keys[0]));
-  run.last_stepped.resize(keys.size() - 1);
-  int segment_seen = 0;
-  auto record = [&](int segment, int, const VecX& q) {
-    if (segment != segment_seen) {  // the previous segment ended with its snap
-      run.motion.add_frame(body.points(keys[static_cast<std::size_t>(segment)]));
-      segment_seen = segment;
-    }
-    run.last_stepped[static_cast<std::size_t>(segment)] = q;
-    run.motion.add_frame(body.points(q));
-    const auto& r = s.step.report();
-    if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
-    run.backtracks += r.backtracks;
-  };
-  run.segments = topocoords::track_keyframes(s.step, tasks, keys, coordinates, load, options, record, points_at);
-  run.motion.add_frame(body.points(keys.back()));  // the last snap
-  return run;
-}
 
 ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title, const ex::ChairBody& body, const Pairs& pairs) {
   ex::SidecarInfo s = ex::sidecar_for(m, title, body.names, pairs, std::vector<bool>(body.path.size(), false));
@@ -179,44 +105,12 @@ int main(int argc, char** argv) {
   const std::size_t pipes = body.num_pipes();
   const Pairs pairs = ex::chair_pairs(pipes);
   const std::vector<double> radii = ex::chair_radii(pipes);
-  const VecX q_rest = body.rest_pose();
 
   // ---- authoring: five keyframes, each from the one before, from arm–pipe writhe targets ----
-  ex::ChairStep author(body);
-  std::vector<std::vector<int>> writhe_task(2, std::vector<int>(pipes));
-  for (int arm = 0; arm < 2; ++arm)
-    for (std::size_t k = 0; k < pipes; ++k) {
-      const int t = author.step.add_writhe_tracking({{author.chain[static_cast<std::size_t>(arm)], author.chain[3 + k]}}, {1.0}, 0.0);
-      author.step.set_writhe_target(t, 0.0);
-      writhe_task[static_cast<std::size_t>(arm)][k] = t;
-    }
-  for (const auto& p : {std::make_pair(0, 1), std::make_pair(0, 2), std::make_pair(1, 2)})
-    author.step.add_guard_pair(author.chain[static_cast<std::size_t>(p.first)], author.chain[static_cast<std::size_t>(p.second)]);
-  const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
-  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
-  auto load = [&](const VecX& q) {
-    author.load(q);
-    author.step.set_kinematic_rows(rest_task, I, q_rest - q);
-  };
-  auto points_at = [&](const VecX& q, std::vector<P3>& points) { author.trial_points(q, points); };
-  std::vector<VecX> keys = {q_rest};
-  std::vector<topocoords::KeyframeResult<double>> authored;
-  int reached = 0;
-  for (const Hold& hold : kHolds) {
-    for (const auto& row : writhe_task)
-      for (int t : row) author.step.set_weight(t, 0.0);
-    std::vector<topocoords::KeyframeTarget<double>> t;
-    for (const auto& target : hold.targets) {
-      const int task = writhe_task[static_cast<std::size_t>(target.first.first)][static_cast<std::size_t>(target.first.second)];
-      author.step.set_weight(task, 10.0);
-      t.push_back(topocoords::KeyframeTarget<double>::writhe(task, target.second));
-    }
-    authored.push_back(topocoords::make_keyframe(author.step, t, keys.back(), load,
-                                                 topocoords::KeyframeAuthoringOptions<double>(),
-                                                 [](int, const VecX&) {}, points_at));
-    if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
-    keys.push_back(authored.back().q);
-  }
+  const ex::ChairKeyframes authoring = ex::author_chair_keyframes(body);
+  const std::vector<VecX>& keys = authoring.q;
+  const std::vector<topocoords::KeyframeResult<double>>& authored = authoring.authored;
+  const int reached = authoring.reached;
 
   // ---- joint-space motion ----
   ex::Motion joint;
@@ -228,10 +122,10 @@ int main(int argc, char** argv) {
 
   // ---- topology-space motion, timed: median of 5 runs ----
   std::vector<double> ms;
-  TopologyRun run;
+  ex::ChairTopologyRun run;
   for (int r = 0; r < 5; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
-    run = run_topology(body, keys, pairs);
+    run = ex::run_chair_topology(body, keys, pairs);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
@@ -247,8 +141,8 @@ int main(int argc, char** argv) {
   double max_keyframe_error = 0, max_density_error = 0, max_center_error = 0;
   std::size_t worst_pair = 0;
   for (std::size_t k = 0; k < run.last_stepped.size(); ++k) {
-    const auto want = pair_coords(body.points(keys[k + 1]), pairs);
-    const auto got = pair_coords(body.points(run.last_stepped[k]), pairs);
+    const auto want = ex::chair_pair_coords(body.points(keys[k + 1]), pairs);
+    const auto got = ex::chair_pair_coords(body.points(run.last_stepped[k]), pairs);
     for (std::size_t p = 0; p < pairs.size(); ++p) {
       const double e = std::abs(got[p].writhe - want[p].writhe);
       if (e > max_keyframe_error) max_keyframe_error = e, worst_pair = p;
@@ -268,7 +162,7 @@ int main(int argc, char** argv) {
       const auto P = body.points(keys[k]);
       std::string tw, st = "", fr = "";
       if (k > 0) {
-        for (const auto& target : kHolds[k - 1].targets) {
+        for (const auto& target : ex::kChairHolds[k - 1].targets) {
           char one[64];
           std::snprintf(one, sizeof one, "%s/%s %+.2f  ", target.first.first == 0 ? "L" : "R",
                         body.names[3 + static_cast<std::size_t>(target.first.second)].c_str(), target.second);
@@ -297,7 +191,7 @@ int main(int argc, char** argv) {
         std::snprintf(one, sizeof one, "%s %s %+.3f  ", arm == 0 ? "L" : "R", body.names[3 + best].c_str(), bw);
         largest += one;
       }
-      std::printf("%zu %-34s %-46s %-8s %6s  %-14s %s\n", k, k == 0 ? "rest (arms down)" : kHolds[k - 1].name, tw.c_str(),
+      std::printf("%zu %-34s %-46s %-8s %6s  %-14s %s\n", k, k == 0 ? "rest (arms down)" : ex::kChairHolds[k - 1].name, tw.c_str(),
                   st.c_str(), fr.c_str(), got.c_str(), largest.c_str());
     }
     std::printf("\n                 frames  contacts (body, arm-pipe)  min clearance (swept)\n");

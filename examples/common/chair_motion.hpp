@@ -1,7 +1,6 @@
 // examples/common/chair_motion.hpp — the keyframes and the topology-space motion of the `chair`
-// example (Fig. 14 left, 15 of Ho & Komura 2009), for `planner_baseline` (never part of the
-// library). Taken from examples/chair.cpp of branch `chair` (commit 31e954c) unchanged but for
-// the names; chair.cpp can use this header once both are on main.
+// example (Fig. 14 left, 15 of Ho & Komura 2009), shared by examples/chair.cpp and
+// `planner_baseline` (never part of the library).
 //
 //   std::vector<ChairHold> kChairHolds                  // the five authored keyframes' targets
 //   ChairKeyframes k = author_chair_keyframes(body);    // rest pose, then K1 .. K5 (make_keyframe)
