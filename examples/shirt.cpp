@@ -35,6 +35,7 @@
 #include "common/shirt_scene.hpp"
 #include "common/sidecar.hpp"
 #include "topocoords/distance.hpp"
+#include "topocoords/writhe.hpp"
 
 namespace {
 
@@ -53,40 +54,69 @@ struct Run {
 
 const char* kRingName[sh::kRings] = {"left armhole", "left cuff", "right armhole", "right cuff", "hem", "collar"};
 
+/// The table's row of frame f (limbs and rings P, the sequences' writhes of that frame).
+void add_row(Run& run, long f, const std::vector<Eigen::Matrix3Xd>& P, std::string note) {
+  const sh::Scene& s = *run.scene;
+  std::vector<double> w;
+  for (std::size_t l = 0; l < sh::kLimbs; ++l)
+    for (std::size_t k = 0; k < 2; ++k)
+      w.push_back(topocoords::writhe(P[l], P[sh::kLimbs + 2 * l + k]));
+  double dmin = std::numeric_limits<double>::infinity();
+  for (std::size_t l = 0; l < sh::kLimbs; ++l)
+    for (std::size_t k = 0; k < sh::kRings; ++k)
+      dmin = std::min(dmin, topocoords::chain_distance(P[l], P[sh::kLimbs + k]) - sh::radii()[l]);
+  for (std::size_t l = 0; l < sh::kLimbs; ++l) {
+    const auto& sq = s.seq[l];
+    if (sq.passed() > 0 && sq.switch_frame().back() == f)
+      note += std::string(note.empty() ? "" : ", ") + kRingName[2 * l + sq.passed() - 1] + " passed";
+  }
+  run.table_frames.push_back(f);
+  run.table_writhe.push_back(w);
+  run.table_min_distance.push_back(dmin);
+  run.table_note.push_back(note);
+}
+
+/// The scene from frame 0 until the six rings are passed and the cloth's script has ended (plus
+/// 20 frames), or kMaxFrames; table: rows every 50 frames, at the switches and at the end.
 Run run_scene(bool table) {
   Run run;
   run.scene = std::make_unique<sh::Scene>();
   sh::Scene& s = *run.scene;
-  long settle = -1;
-  while (s.frame < sh::kMaxFrames) {
+  long stop = sh::kMaxFrames;
+  while (s.frame < stop) {
     const auto P = s.current_points();
     run.motion.add_frame(P);
     const long f = s.frame;
     const int switched = s.advance();
-    if (table && (f % 50 == 0 || switched > 0)) {
-      std::vector<double> w;
-      for (const auto& sq : s.seq)
-        for (std::size_t k = 0; k < 2; ++k) w.push_back(sq.writhe(k));
-      double dmin = std::numeric_limits<double>::infinity();
-      for (std::size_t l = 0; l < sh::kLimbs; ++l)
-        for (std::size_t k = 0; k < sh::kRings; ++k)
-          dmin = std::min(dmin, topocoords::chain_distance(P[l], P[sh::kLimbs + k]) - sh::radii()[l]);
-      std::string note;
-      for (std::size_t l = 0; l < sh::kLimbs; ++l) {
-        const auto& sq = s.seq[l];
-        if (sq.passed() > 0 && sq.switch_frame().back() == f)
-          note += std::string(note.empty() ? "" : ", ") + kRingName[2 * l + sq.passed() - 1] + " passed";
-      }
-      run.table_frames.push_back(f);
-      run.table_writhe.push_back(w);
-      run.table_min_distance.push_back(dmin);
-      run.table_note.push_back(note);
-    }
-    if (s.done() && settle < 0) settle = s.frame + 20;
-    if (settle >= 0 && s.frame >= settle) break;
+    if (table && (f % 50 == 0 || switched > 0)) add_row(run, f, P, "");
+    if (s.done() && stop == sh::kMaxFrames) stop = std::min<long>(stop, std::max<long>(s.frame, sh::kScriptEnd) + 20);
   }
-  run.motion.add_frame(s.current_points());
+  const auto P = s.current_points();
+  run.motion.add_frame(P);
+  if (table) add_row(run, s.frame, P, s.done() ? "end" : "stopped: kMaxFrames");
   return run;
+}
+
+/// The same shirt motion with the body frozen at its rest pose: what the cloth's script alone
+/// does to the writhes (their largest value over the motion) and how often it runs into a limb.
+struct Frozen {
+  std::vector<double> max_writhe;
+  int contacts = 0;
+};
+Frozen run_frozen(const std::vector<std::pair<std::size_t, std::size_t>>& pairs) {
+  sh::Scene s;
+  ex::Motion m;
+  Frozen fr;
+  fr.max_writhe.assign(sh::kRings, -1e300);
+  for (long f = 0; f <= sh::kScriptEnd + 20; ++f) {
+    s.frame = f;
+    const auto P = s.current_points();
+    for (std::size_t k = 0; k < sh::kRings; ++k)
+      fr.max_writhe[k] = std::max(fr.max_writhe[k], topocoords::writhe(P[sh::limb_of_ring(k)], P[sh::kLimbs + k]));
+    m.add_frame(P);
+  }
+  fr.contacts = m.count_contacts(pairs, sh::radii());
+  return fr;
 }
 
 std::vector<std::pair<std::size_t, std::size_t>> measured_pairs() {
@@ -129,6 +159,10 @@ int main(int argc, char** argv) {
   double min_switch = passed > 0 ? std::numeric_limits<double>::infinity() : 0.0;
   for (const auto& sq : s.seq)
     for (double w : sq.switch_writhe()) min_switch = std::min(min_switch, w);
+  const Frozen frozen = run_frozen(pairs);
+  std::size_t frozen_passed = 0;
+  for (std::size_t k = 0; k < sh::kRings; ++k)
+    if (frozen.max_writhe[k] >= s.seq[sh::limb_of_ring(k)].settings().threshold) ++frozen_passed;
 
   if (!opt.quiet) {
     std::printf("shirt: Fig. 2d / 14 right of Ho & Komura 2009 (the humanoid, 42 DOF; limbs: left arm, right arm, "
@@ -152,10 +186,16 @@ int main(int argc, char** argv) {
                       sh::chain_names()[l].c_str(), "-", sq.writhe(k));
       }
     }
-    std::printf("\n%zu frames; %d steps not Solved, %d shortened by the certification, %d backtracks\n",
-                m.frames(), s.not_solved, s.shortened, s.backtracks);
+    std::printf("\n%zu frames; %d steps not Solved (%d of them StartsInContact: a ring moved into a limb's padded "
+                "capsule, which the step pushes back out), %d shortened by the certification, %d backtracks\n",
+                m.frames(), s.not_solved, s.starts_in_contact, s.shortened, s.backtracks);
     std::printf("swept contacts %d (18 limb-ring pairs, 3 limb-limb pairs); min clearance (swept, certified) "
                 "%.4f m; synthesis %.1f ms (median of 5)\n", contacts, min_distance, synthesis_ms);
+    std::printf("\nthe same shirt motion with the body frozen at its rest pose (the cloth alone): largest writhe\n");
+    for (std::size_t k = 0; k < sh::kRings; ++k)
+      std::printf("  %-14s %+.4f%s\n", kRingName[k], frozen.max_writhe[k],
+                  frozen.max_writhe[k] >= s.seq[sh::limb_of_ring(k)].settings().threshold ? "  (reaches the threshold)" : "");
+    std::printf("  %zu of 6 rings reach their threshold; swept contacts %d\n", frozen_passed, frozen.contacts);
   }
   if (!opt.frames_path.empty()) {
     std::vector<std::pair<std::size_t, std::size_t>> tracked;
@@ -174,10 +214,16 @@ int main(int argc, char** argv) {
                   "eq. (10)); %zu of 6 passed, %d contacts", passed, contacts);
     so.subtitle = sub;
     const std::size_t last = m.frames() - 1;
-    so.row_frames = {{0, 120, 240, 360, 480, 600, last}};
+    // the start, the armholes and the cuffs passed, the shirt's body lifted in front of the face,
+    // over the head, the hem round the head, the end
+    auto at = [&](std::size_t l, std::size_t k) {
+      return k < s.seq[l].passed() ? static_cast<std::size_t>(s.seq[l].switch_frame()[k]) : last;
+    };
+    so.row_frames = {{0, at(0, 0), at(0, 1), 470, 560, at(2, 0), last}};
+    so.panel = 200;
     so.row_titles = {"topology-space control: the sleeves pulled up the arms, the shirt's body over the head"};
     so.chain_names = sh::chain_names();
-    so.view = ex::view_from(20, -35);
+    so.view = ex::view_from(25, -60);  // from the front left, a little above: the arms in their length, the rings open
     if (!ex::svg_motions({&m}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;
@@ -186,7 +232,7 @@ int main(int argc, char** argv) {
   }
   const bool ok = passed == 6 && contacts == 0;
   std::printf("RESULT shirt rings=6 passed=%zu contacts=%d min_distance=%.4f synthesis_ms=%.1f frames=%zu "
-              "min_writhe_at_switch=%.4f\n",
-              passed, contacts, min_distance, synthesis_ms, m.frames(), min_switch);
+              "min_writhe_at_switch=%.4f frozen_passed=%zu frozen_contacts=%d\n",
+              passed, contacts, min_distance, synthesis_ms, m.frames(), min_switch, frozen_passed, frozen.contacts);
   return ok ? 0 : 1;
 }

@@ -297,9 +297,10 @@ namespace detail_motion {
 
 /// Hue of chain c (a qualitative palette) at lightness t in [0, 1] (0: full colour, 1: white).
 inline std::string chain_colour(std::size_t c, double t) {
-  static const int pal[8][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
-                                {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194}};
-  const int* p = pal[c % 8];
+  static const int pal[10][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
+                                 {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194},
+                                 {127, 127, 127}, {188, 189, 34}};
+  const int* p = pal[c % 10];
   t = std::max(0.0, std::min(1.0, t));
   char buf[8];
   auto mix = [t](int v) { return static_cast<int>(std::lround(v + (255 - v) * t)) & 0xff; };

@@ -60,6 +60,8 @@ constexpr double kHeadRadius = 0.06;
 constexpr double kStepPadding = 0.015;
 constexpr int kRingSegments = 16;
 constexpr int kMaxFrames = 1200;
+/// The cloth's script ends here (the shirt on the neck); a run goes on to this frame at least.
+constexpr int kScriptEnd = 700;
 /// Chains of a recorded frame (and of the step): limbs 0..2, rings 3..8.
 constexpr std::size_t kLimbs = 3, kRings = 6;
 inline const std::vector<std::string>& chain_names() {
@@ -136,11 +138,11 @@ inline std::vector<RingShape> shirt_shapes(double f) {
   }
   // The shirt's body, upright (hem below the collar, both horizontal): hanging in front of the
   // belly, lifted in front of the face, over the head, lowered onto the neck.
-  const double b = ease(f, 300, 700);
+  const double b = ease(f, 300, kScriptEnd);
   const std::vector<Vec3> hem_way = {{0.50, 0, 0.85}, {0.45, 0, 1.55}, {0.20, 0, 2.00}, {0.0, 0, 2.00},
-                                     {0.0, 0, 1.60}};
+                                     {0.0, 0, 1.57}};
   const std::vector<Vec3> collar_way = {{0.50, 0, 1.10}, {0.45, 0, 1.80}, {0.20, 0, 2.22}, {0.0, 0, 2.22},
-                                        {0.0, 0, 1.68}};
+                                        {0.0, 0, 1.63}};
   const double wob = 1 + 0.03 * std::sin(2 * kPi * f / 90 + 2.1);
   const Vec3 shake(0.003 * std::sin(2 * kPi * f / 70), 0, 0);
   rings.push_back({along(hem_way, b) + shake, Vec3::UnitZ(), Vec3::UnitY(), 0.15 * wob, 0.14 / wob});
@@ -172,7 +174,7 @@ struct Scene {
   VecX posture_r;
   long frame = 0;
   std::vector<P3> rings;
-  int not_solved = 0, shortened = 0, backtracks = 0;
+  int not_solved = 0, starts_in_contact = 0, shortened = 0, backtracks = 0;
 
   Scene(const Scene&) = delete;
   Scene& operator=(const Scene&) = delete;
@@ -218,8 +220,8 @@ struct Scene {
     arm.weight = 10;
     arm.hold_weight = 0.2;
     topocoords::LoopSequenceSettings<double> head = arm;
-    head.final_target = 0.92;
-    head.threshold = 0.88;
+    head.final_target = 0.93;
+    head.threshold = 0.90;
     head.weight = 2;
     seq.reserve(kLimbs);
     for (std::size_t l = 0; l < kLimbs; ++l)
@@ -282,6 +284,7 @@ struct Scene {
     const VecX& dq = step.solve(q, [this](const VecX& qt, std::vector<P3>& pts) { paths.trial_points(qt, pts); });
     const auto& rep = step.report();
     if (rep.status != topocoords::StepStatus::Solved) ++not_solved;
+    if (rep.status == topocoords::StepStatus::StartsInContact) ++starts_in_contact;
     if (rep.step_scale < 1) ++shortened;
     backtracks += rep.backtracks;
     int switched = 0;
