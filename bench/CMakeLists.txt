@@ -10,6 +10,8 @@ foreach(_src IN LISTS _tc_bench_sources)
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
                                          topocoords_instantiations benchmark::benchmark)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  # examples/common/shirt_scene.hpp: bench_step's BM_Step_shirt runs the example's scene
+  target_include_directories(${_name} PRIVATE "${CMAKE_SOURCE_DIR}/examples")
 endforeach()
 
 # bench_qp reports the Ipopt adapter beside the built-in solver when topocoords::ipopt exists.

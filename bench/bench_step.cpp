@@ -12,6 +12,9 @@
 //               against the defender's head-to-hand path of the same side, both tracked; all
 //               four feet held; guards: attacker arms against the defender's torso.
 //                                                                            Target <= 300 us.
+//   shirt       examples/shirt.cpp's scene (Fig. 2d / 14 right): the humanoid, both arms and the
+//               head path through six moving rings of a shirt (three LoopSequences, 21 guard
+//               pairs, certified on the forward kinematics), frames 560-609 replayed.
 // Every scene runs as the step's defaults have it — the distance guard on every named pair and
 // each step certified on the linear prediction — and, as the baseline in the same binary,
 // `_unguarded` (guard and certification off: the step before the contact-safety issue);
@@ -36,6 +39,7 @@
 #include <string>
 #include <vector>
 
+#include "common/shirt_scene.hpp"
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
@@ -283,14 +287,11 @@ Scene unguarded(Scene s) {
   return s;
 }
 
-void run(benchmark::State& state, Scene s) {
-  VecX q = s.q0;
+/// Per-frame averages of the step's report, written as the rows' counters.
+struct FrameStats {
   double writhe = 0, qp = 0, assemble = 0, iters = 0, frames = 0, failed = 0;
   double guard_rows = 0, resolves = 0, backtracks = 0;
-  for (auto _ : state) {
-    const VecX& dq = s.frame(q);
-    benchmark::DoNotOptimize(dq.data());
-    const auto& rep = s.step.report();
+  void add(const topocoords::StepReport<double>& rep) {
     writhe += rep.time_writhe;
     qp += rep.time_qp;
     assemble += rep.time_assemble;
@@ -300,22 +301,35 @@ void run(benchmark::State& state, Scene s) {
     resolves += rep.certify_resolves + rep.guard_resolves;
     backtracks += rep.backtracks;
     frames += 1;
-    q += dq;
-    if (static_cast<long>(frames) % 200 == 0) q = s.q0;  // keep the pose moving
   }
-  const double f = std::max(frames, 1.0);
-  state.counters["writhe_us"] = 1e6 * writhe / f;
-  state.counters["assemble_us"] = 1e6 * assemble / f;
-  state.counters["qp_us"] = 1e6 * qp / f;
-  state.counters["qp_iters"] = iters / f;
-  state.counters["not_solved"] = failed / f;
-  state.counters["guard_rows"] = guard_rows / f;
-  state.counters["resolves"] = resolves / f;
-  state.counters["backtracks"] = backtracks / f;
-  state.counters["nq"] = static_cast<double>(s.tree.num_coordinates());
-  state.counters["pen_rows"] = static_cast<double>(s.step.problem().C.rows());
-  state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
-  state.counters["skipped_pairs"] = static_cast<double>(s.step.report().skipped_pairs);
+  void write(benchmark::State& state, const topocoords::TopologyStep<double>& step) const {
+    const double f = std::max(frames, 1.0);
+    state.counters["writhe_us"] = 1e6 * writhe / f;
+    state.counters["assemble_us"] = 1e6 * assemble / f;
+    state.counters["qp_us"] = 1e6 * qp / f;
+    state.counters["qp_iters"] = iters / f;
+    state.counters["not_solved"] = failed / f;
+    state.counters["guard_rows"] = guard_rows / f;
+    state.counters["resolves"] = resolves / f;
+    state.counters["backtracks"] = backtracks / f;
+    state.counters["nq"] = static_cast<double>(step.num_coordinates());
+    state.counters["pen_rows"] = static_cast<double>(step.problem().C.rows());
+    state.counters["frames"] = benchmark::Counter(frames, benchmark::Counter::kIsRate);
+    state.counters["skipped_pairs"] = static_cast<double>(step.report().skipped_pairs);
+  }
+};
+
+void run(benchmark::State& state, Scene s) {
+  VecX q = s.q0;
+  FrameStats stats;
+  for (auto _ : state) {
+    const VecX& dq = s.frame(q);
+    benchmark::DoNotOptimize(dq.data());
+    stats.add(s.step.report());
+    q += dq;
+    if (static_cast<long>(stats.frames) % 200 == 0) q = s.q0;  // keep the pose moving
+  }
+  stats.write(state, s.step);
 }
 
 void run_fk(benchmark::State& state, Scene s) {
@@ -364,6 +378,31 @@ void BM_Step_octopus288_all_pairs(benchmark::State& state) { run(state, octopus2
 void BM_Step_through_rings(benchmark::State& state) { run(state, through_rings()); }
 void BM_Step_bundle(benchmark::State& state) { run(state, bundle()); }
 void BM_Step_two_humans(benchmark::State& state) { run(state, two_humans()); }
+/// examples/shirt.cpp's scene (examples/common/shirt_scene.hpp): the humanoid, three limbs and
+/// the six moving rings of the shirt, three LoopSequences, 21 guard pairs, the posture rows,
+/// every frame certified on the forward kinematics; a frame is Scene::advance() (the rings'
+/// script, forward kinematics, the step, the sequences). Frames 560-609 of the motion (the arms
+/// through their sleeves and held, the shirt's body coming down over the head, no switch),
+/// replayed from frame 560.
+void BM_Step_shirt(benchmark::State& state) {
+  topocoords_examples::shirt::Scene s;
+  while (s.frame < 560) s.advance();
+  const VecX q0 = s.q;
+  const long f0 = s.frame;
+  const auto seq0 = s.seq;
+  FrameStats stats;
+  for (auto _ : state) {
+    s.advance();
+    benchmark::DoNotOptimize(s.q.data());
+    stats.add(s.step.report());
+    if (s.frame - f0 >= 50) {
+      s.q = q0;
+      s.frame = f0;
+      s.seq = seq0;
+    }
+  }
+  stats.write(state, s.step);
+}
 void BM_FK_only_human42(benchmark::State& state) { run_fk(state, human42()); }
 void BM_FK_only_two_humans(benchmark::State& state) { run_fk(state, two_humans()); }
 
@@ -379,6 +418,7 @@ BENCHMARK(BM_Step_octopus288_unguarded)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_shirt)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_two_humans)->Unit(benchmark::kMicrosecond);
 

@@ -134,7 +134,7 @@ inline std::vector<RingShape> shirt_shapes(double f) {
     const double wob = 1 + 0.03 * std::sin(2 * kPi * f / 80 + phase);
     const Vec3 shake(0, 0, 0.003 * std::sin(2 * kPi * f / 110 + phase));
     rings.push_back({armhole + shake, d, Vec3::UnitZ(), 0.11 * wob, 0.10 / wob});
-    rings.push_back({cuff + shake, d, Vec3::UnitZ(), 0.09 / wob, 0.085 * wob});
+    rings.push_back({cuff + shake, d, Vec3::UnitZ(), 0.10 / wob, 0.095 * wob});
   }
   // The shirt's body, upright (hem below the collar, both horizontal): hanging in front of the
   // belly, lifted in front of the face, over the head, lowered onto the neck.
@@ -172,6 +172,13 @@ struct Scene {
   int posture_task = -1;
   Eigen::MatrixXd posture_K;
   VecX posture_r;
+  /// A passed ring keeps its limb near its centre: two soft rows per ring (the in-plane offset
+  /// of the limb's crossing point from the ring's centre, 10 % of it a frame); zero rows for a
+  /// ring not passed yet (the sequences' writhe tasks do that part).
+  int centre_task = -1;
+  Eigen::MatrixXd centre_K;
+  VecX centre_r;
+  std::vector<RingShape> shapes;
   long frame = 0;
   std::vector<P3> rings;
   int not_solved = 0, starts_in_contact = 0, shortened = 0, backtracks = 0;
@@ -189,6 +196,7 @@ struct Scene {
     path = {paths.add_path(m, topocoords::point_path(tree, link("l_shoulder"), link("l_hand_tip"))),
             paths.add_path(m, topocoords::point_path(tree, link("r_shoulder"), link("r_hand_tip"))),
             paths.add_path(m, topocoords::point_path(tree, link("pelvis"), link("head_top")))};
+    shapes = shirt_shapes(0);
     rings = shirt_rings(0);
     for (const P3& r : rings) path.push_back(paths.add_object(r));
     for (int p : path) chain.push_back(paths.add_chain_to(step, p));
@@ -206,6 +214,7 @@ struct Scene {
     for (Eigen::Index i = coordinate("l_hip", 0); i < nq; ++i) lo(i) = hi(i) = 0;
     step.set_step_limits(lo, hi);
     step.settings().max_step = 0.03;
+    step.settings().far_distance = 0.15;  // far guard pairs (an arm and the other sleeve) skipped
     // Guards: every limb against every ring (the penetration bound and the distance guard),
     // and the limbs against each other.
     for (std::size_t l = 0; l < kLimbs; ++l)
@@ -248,6 +257,9 @@ struct Scene {
     posture_K = Eigen::MatrixXd::Zero(rows, nq);
     posture_r = VecX::Zero(rows);
     for (Eigen::Index i = 0; i < rows; ++i) posture_K(i, relaxed[static_cast<std::size_t>(i)]) = 1;
+    centre_task = step.add_kinematic_rows(2 * static_cast<Eigen::Index>(kRings), topocoords::KinematicMode::Soft, 50.0);
+    centre_K = Eigen::MatrixXd::Zero(2 * static_cast<Eigen::Index>(kRings), nq);
+    centre_r = VecX::Zero(2 * static_cast<Eigen::Index>(kRings));
     paths.update(q);
   }
 
@@ -273,10 +285,12 @@ struct Scene {
   /// One frame: the rings at this frame, the limbs at q, the sequences' targets, one certified
   /// step, the sequences' switches, q += dq, frame + 1. Returns the number of switches.
   int advance() {
+    shapes = shirt_shapes(static_cast<double>(frame));
     rings = shirt_rings(static_cast<double>(frame));
     for (std::size_t k = 0; k < kRings; ++k) paths.set_object_points(path[kLimbs + k], rings[k]);
     paths.update(q);
     paths.set_chains(step);
+    centre_rows();
     for (std::size_t i = 0; i < relaxed.size(); ++i)
       posture_r(static_cast<Eigen::Index>(i)) = 0.05 * (q_rest(relaxed[i]) - q(relaxed[i]));
     step.set_kinematic_rows(posture_task, posture_K, posture_r);
@@ -292,6 +306,40 @@ struct Scene {
     q += dq;
     ++frame;
     return switched;
+  }
+
+  /// The centring rows of this frame (centre_task): for every passed ring whose plane the limb
+  /// crosses, the limb's crossing point x (on segment i, x = (1 - t) P_i + t P_i+1) is pulled
+  /// towards the ring's centre c in the ring's plane: u' J_x dq = 0.1 u' (c - x), likewise v.
+  void centre_rows() {
+    centre_K.setZero();
+    centre_r.setZero();
+    for (std::size_t k = 0; k < kRings; ++k) {
+      const std::size_t l = limb_of_ring(k);
+      if (seq[l].passed() <= k % 2) continue;
+      const RingShape& r = shapes[k];
+      const Vec3 n = r.normal.normalized();
+      const Vec3 u = (r.u - r.u.dot(n) * n).normalized(), v = n.cross(u);
+      const P3& P = paths.points(path[l]);
+      const Eigen::MatrixXd& J = paths.jacobian(path[l]);
+      const std::vector<int>& cols = paths.columns(path[l]);
+      for (Eigen::Index i = 0; i + 1 < P.cols(); ++i) {
+        const double h0 = n.dot(P.col(i) - r.centre), h1 = n.dot(P.col(i + 1) - r.centre);
+        if (!(h0 <= 0 && h1 > 0)) continue;
+        const double t = h0 / (h0 - h1);
+        const Vec3 x = (1 - t) * P.col(i) + t * P.col(i + 1);
+        const Eigen::MatrixXd Jx = (1 - t) * J.middleRows(3 * i, 3) + t * J.middleRows(3 * (i + 1), 3);
+        const auto row = static_cast<Eigen::Index>(2 * k);
+        for (std::size_t j = 0; j < cols.size(); ++j) {
+          centre_K(row, cols[j]) = u.dot(Jx.col(static_cast<Eigen::Index>(j)));
+          centre_K(row + 1, cols[j]) = v.dot(Jx.col(static_cast<Eigen::Index>(j)));
+        }
+        centre_r(row) = 0.1 * u.dot(r.centre - x);
+        centre_r(row + 1) = 0.1 * v.dot(r.centre - x);
+        break;
+      }
+    }
+    step.set_kinematic_rows(centre_task, centre_K, centre_r);
   }
 
   /// The limbs at q and the rings at `frame` (after advance(): the next frame's input).
