@@ -106,12 +106,17 @@ inline double ease(double f, double t0, double t1) {
   return s * s * (3 - 2 * s);
 }
 
-/// Piecewise-linear interpolation of waypoints at parameter s in [0, 1] (equal shares).
+/// The point at share s in [0, 1] of the arc length along the polyline through waypoints w.
 inline Vec3 along(const std::vector<Vec3>& w, double s) {
-  const double x = std::clamp(s, 0.0, 1.0) * static_cast<double>(w.size() - 1);
-  const std::size_t i = std::min(static_cast<std::size_t>(x), w.size() - 2);
-  const double t = x - static_cast<double>(i);
-  return (1 - t) * w[i] + t * w[i + 1];
+  double total = 0;
+  for (std::size_t i = 0; i + 1 < w.size(); ++i) total += (w[i + 1] - w[i]).norm();
+  double left = std::clamp(s, 0.0, 1.0) * total;
+  for (std::size_t i = 0; i + 1 < w.size(); ++i) {
+    const double len = (w[i + 1] - w[i]).norm();
+    if (left <= len && len > 0) return w[i] + (left / len) * (w[i + 1] - w[i]);
+    left -= len;
+  }
+  return w.back();
 }
 
 /// The cloth's scripted motion: the six rings at frame f (see the header comment).
