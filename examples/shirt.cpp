@@ -215,12 +215,13 @@ int main(int argc, char** argv) {
     so.subtitle = sub;
     const std::size_t last = m.frames() - 1;
     // the start, the armholes and the cuffs passed, the shirt's body lifted in front of the face,
-    // over the head, the hem round the head, the end
+    // coming down over the head, the end
     auto at = [&](std::size_t l, std::size_t k) {
       return k < s.seq[l].passed() ? static_cast<std::size_t>(s.seq[l].switch_frame()[k]) : last;
     };
-    so.row_frames = {{0, at(0, 0), at(0, 1), 470, 560, at(2, 0), last}};
+    so.row_frames = {{0, at(0, 0), at(0, 1), 470, 610, last}};
     so.panel = 200;
+    so.trail = 1;  // one faint frame between snapshots (the rings make every frame heavy)
     so.row_titles = {"topology-space control: the sleeves pulled up the arms, the shirt's body over the head"};
     so.chain_names = sh::chain_names();
     so.view = ex::view_from(25, -60);  // from the front left, a little above: the arms in their length, the rings open
