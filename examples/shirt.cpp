@@ -15,11 +15,14 @@
 // between frames) cannot be certified to keep two capsules apart, over the 18 limb-ring pairs
 // and the 3 limb-limb pairs; min_distance = the certified minimum clearance (surface to
 // surface) over the same pairs; synthesis_ms = the whole motion (every step), median of 5 runs.
-// A run stops when the six rings are passed (plus 20 frames of the shirt settling) or after
-// kMaxFrames (1200) frames: then the stalled rings and their writhes are printed.
+// A run stops 20 frames after both the six rings are passed and the cloth's script has ended
+// (frame 700), or after kMaxFrames (1200) frames: then the stalled rings and their writhes are
+// printed. For comparison, the same shirt motion is also played against the body frozen at its
+// rest pose (the cloth alone): the largest writhe of every ring and the swept contacts.
 //
 // Last line: RESULT shirt rings=6 passed=.. contacts=.. min_distance=.. synthesis_ms=..
-//            frames=.. min_writhe_at_switch=..
+//            frames=.. min_writhe_at_switch=.. frozen_passed=.. frozen_contacts=..
+// Exit code 0 only if passed == 6 and contacts == 0.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>

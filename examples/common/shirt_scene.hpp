@@ -7,22 +7,26 @@
 //   s.points()                             // this frame's chains: 3 limbs, then the 6 rings
 //
 // The body: the library's humanoid (make_humanoid, 42 coordinates, pelvis fixed); legs, spine
-// and chest frozen by step limits; clavicles, shoulders, elbows, wrists, neck and head move.
+// and chest frozen by step limits; clavicles, shoulders, elbows, wrists (0.03 rad a step), neck
+// and head (0.01 rad a step) move, within the model's joint limits.
 // Paths: left arm, right arm (shoulder -> elbow -> wrist -> hand tip, capsules r = 0.04 m) and
 // the head path (pelvis -> spine -> chest -> neck -> head -> head top, r = 0.06 m: what has to
 // go through the collar is the neck and the head).
-// The shirt: six rings (closed polygons of 16 segments, constant chains of the step moved every
+// The shirt: six rings (closed ellipses of 16 segments, constant chains of the step moved every
 // frame with set_chain_points), each oriented so that its limb passing along +normal gives
 // writhe +1:
 //   0 left armhole, 1 left cuff, 2 right armhole, 3 right cuff (the sleeves), 4 hem, 5 collar.
-// shirt_rings(frame) is the cloth's scripted motion (docs/scenes.md, "shirt"): the sleeves are
-// offered at the hands and pulled up the arms (frames 20-340), then the shirt's body is lifted in
-// front of the face, over the head and lowered onto the neck (frames 300-700); every ring wobbles
-// (its semi-axes +-4 %, its centre +-3 mm).
-// Control: one LoopSequence (eq. (10)) per limb, the three in one TopologyStep: left arm through
-// rings 0, 1; right arm through 2, 3; head path through 4, 5. Guards: every limb-ring pair (18,
-// the distance guard and the penetration bound) and the limb-limb pairs (3); joint limits; every
-// step certified on the forward kinematics (Paths::trial_points).
+// shirt_shapes(frame) is the cloth's scripted motion, a function of the frame only: the sleeves
+// are offered at the hands and pulled up the arms (frames 20-340), then the shirt's body is
+// lifted in front of the face, over the head and lowered onto the neck (frames 300-700); every
+// ring wobbles (semi-axes +-3 %, centre +-3 mm).
+// Control (one TopologyStep): one LoopSequence (eq. (10)) per limb: left arm through rings 0,
+// 1; right arm through 2, 3; head path through 4, 5. Guards: every limb-ring pair (18: the
+// penetration bound and the distance guard) and the limb-limb pairs (3), on capsules padded by
+// kStepPadding; far guard pairs skipped (far_distance 0.15 m); soft rows pulling the relaxed
+// joints towards the rest pose; soft rows keeping each passed ring's limb near its centre;
+// joint limits; every step certified on the forward kinematics (Paths::trial_points).
+// docs/scenes.md ("shirt") has the numbers and why each choice.
 #pragma once
 
 #include <Eigen/Core>
