@@ -15,6 +15,9 @@
 //   chair       the chair example's frame (examples/common/chair_scene.hpp): both arms and the
 //               torso against a chair of 18 pipes, all 39 pairs tracked (w, d, c) and guarded,
 //               certified on the forward kinematics.
+//   shirt       examples/shirt.cpp's scene (Fig. 2d / 14 right): the humanoid, both arms and the
+//               head path through six moving rings of a shirt (three LoopSequences, 21 guard
+//               pairs, certified on the forward kinematics), frames 560-609 replayed.
 // Every scene runs as the step's defaults have it — the distance guard on every named pair and
 // each step certified on the linear prediction — and, as the baseline in the same binary,
 // `_unguarded` (guard and certification off: the step before the contact-safety issue);
@@ -42,6 +45,7 @@
 
 #include "common/chair_scene.hpp"
 #include "topocoords/keyframe.hpp"
+#include "common/shirt_scene.hpp"
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
@@ -289,11 +293,10 @@ Scene unguarded(Scene s) {
   return s;
 }
 
-/// Per-frame counters of a frame loop, averaged over its frames.
-struct FrameCounters {
+/// Per-frame averages of the step's report, written as the rows' counters.
+struct FrameStats {
   double writhe = 0, qp = 0, assemble = 0, iters = 0, frames = 0, failed = 0;
   double guard_rows = 0, resolves = 0, backtracks = 0;
-
   void add(const topocoords::StepReport<double>& rep) {
     writhe += rep.time_writhe;
     qp += rep.time_qp;
@@ -324,7 +327,7 @@ struct FrameCounters {
 
 void run(benchmark::State& state, Scene s) {
   VecX q = s.q0;
-  FrameCounters counters;
+  FrameStats counters;
   for (auto _ : state) {
     const VecX& dq = s.frame(q);
     benchmark::DoNotOptimize(dq.data());
@@ -370,7 +373,7 @@ void BM_Step_chair(benchmark::State& state) {
   }
   auto points_at = [&](const VecX& trial, std::vector<Eigen::Matrix3Xd>& points) { s.trial_points(trial, points); };
   VecX q = q_rest;
-  FrameCounters counters;
+  FrameStats counters;
   for (auto _ : state) {
     s.load(q);
     const VecX& dq = s.step.solve(q, points_at);
@@ -429,6 +432,31 @@ void BM_Step_octopus288_all_pairs(benchmark::State& state) { run(state, octopus2
 void BM_Step_through_rings(benchmark::State& state) { run(state, through_rings()); }
 void BM_Step_bundle(benchmark::State& state) { run(state, bundle()); }
 void BM_Step_two_humans(benchmark::State& state) { run(state, two_humans()); }
+/// examples/shirt.cpp's scene (examples/common/shirt_scene.hpp): the humanoid, three limbs and
+/// the six moving rings of the shirt, three LoopSequences, 21 guard pairs, the posture rows,
+/// every frame certified on the forward kinematics; a frame is Scene::advance() (the rings'
+/// script, forward kinematics, the step, the sequences). Frames 560-609 of the motion (the arms
+/// through their sleeves and held, the shirt's body coming down over the head, no switch),
+/// replayed from frame 560.
+void BM_Step_shirt(benchmark::State& state) {
+  topocoords_examples::shirt::Scene s;
+  while (s.frame < 560) s.advance();
+  const VecX q0 = s.q;
+  const long f0 = s.frame;
+  const auto seq0 = s.seq;
+  FrameStats stats;
+  for (auto _ : state) {
+    s.advance();
+    benchmark::DoNotOptimize(s.q.data());
+    stats.add(s.step.report());
+    if (s.frame - f0 >= 50) {
+      s.q = q0;
+      s.frame = f0;
+      s.seq = seq0;
+    }
+  }
+  stats.write(state, s.step);
+}
 void BM_FK_only_human42(benchmark::State& state) { run_fk(state, human42()); }
 void BM_FK_only_two_humans(benchmark::State& state) { run_fk(state, two_humans()); }
 
@@ -445,6 +473,7 @@ BENCHMARK(BM_Step_octopus288_all_pairs)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_chair)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_shirt)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_two_humans)->Unit(benchmark::kMicrosecond);
 

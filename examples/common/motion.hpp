@@ -277,8 +277,8 @@ struct SvgOptions {
   /// show which segment is in front). Default: front view, x right, z up, -y towards the viewer.
   Eigen::Matrix3d view = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
   double panel = 200;  ///< panel width and height in user units
-  /// Optional: the colour of chain c is palette entry colours[c] (0-7 the qualitative palette,
-  /// 8 grey; missing entries: c % 8). The legend lists each colour once, with the name of its
+  /// Optional: the colour of chain c is palette entry colours[c] (0-9, 8 grey; missing
+  /// entries: c % 10). The legend lists each colour once, with the name of its
   /// first chain (e.g. one "chair" entry for 18 grey pipes).
   std::vector<std::size_t> colours;
 };
@@ -299,13 +299,13 @@ inline Eigen::Matrix3d view_from(double elevation_deg, double azimuth_deg) {
 
 namespace detail_motion {
 
-/// Palette entry k (0-7 a qualitative palette, 8 grey) at lightness t in [0, 1] (0: full
+/// Palette entry k (0-9: a qualitative palette, 8 grey) at lightness t in [0, 1] (0: full
 /// colour, 1: white).
 inline std::string chain_colour(std::size_t k, double t) {
-  static const int pal[9][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
-                                {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194},
-                                {128, 128, 128}};
-  const int* p = pal[k < 9 ? k : k % 8];
+  static const int pal[10][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
+                                 {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194},
+                                 {127, 127, 127}, {188, 189, 34}};
+  const int* p = pal[k % 10];
   t = std::max(0.0, std::min(1.0, t));
   char buf[8];
   auto mix = [t](int v) { return static_cast<int>(std::lround(v + (255 - v) * t)) & 0xff; };
@@ -320,7 +320,7 @@ inline std::string chain_colour(std::size_t k, double t) {
 /// ring; faint, lighter trails show the frames since the previous snapshot (time as lightness).
 /// All panels share one scale and one projection so rows compare directly.
 inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const SvgOptions& opt) {
-  const auto colour_of = [&opt](std::size_t c) { return c < opt.colours.size() ? opt.colours[c] : c % 8; };
+  const auto colour_of = [&opt](std::size_t c) { return c < opt.colours.size() ? opt.colours[c] : c % 10; };
   // The frames of each row's panels.
   std::vector<std::vector<std::size_t>> shown(rows.size());
   int K = 1;
