@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <cmath>
 #include <cstdlib>
@@ -355,6 +356,73 @@ TEST_CASE("step guard: chains that start in contact get StartsInContact and are 
   CHECK(previous >= 0.04);  // pushed out of contact (r_a + r_b)
 }
 
+namespace {
+
+/// A chain standing up (6 segments of 0.1 m, capsules 0.02 m) and a bar (a constant chain, the
+/// same radius) across it at height 0.45 m that moves in by 2 mm a frame from 0.10 m to 0.01 m
+/// (in front of the chain's line: it must bend away), then stays. The bar's points are set at
+/// the end of each frame's motion (docs/step.md, "Partners that move on their own"). Returns
+/// the smallest gap (distance - 0.04) at the frames' ends and the swept contacts.
+struct PushedRun {
+  double min_gap = 1e9;
+  int contacts = 0;
+};
+PushedRun pushed_by_partner(double recover) {
+  SerialChains sc({6}, {Vec3(0, 0, 0)});
+  VecX q = VecX::Zero(sc.nq());
+  TopologyStep<double> step(sc.nq());
+  const int a = step.add_chain(sc.chains[0].size()), bar = step.add_constant_chain(2);
+  step.set_chain_radius(a, 0.02);
+  step.set_chain_radius(bar, 0.02);
+  step.add_guard_pair(a, bar);
+  step.settings().guard.recover = recover;
+  sc.fk(q);
+  // the chain's line, and the bar across it
+  const P3 P0 = sc.points(0);
+  const Vec3 along = (P0.col(P0.cols() - 1) - P0.col(0)).normalized();
+  const Vec3 side = along.unitOrthogonal(), away = along.cross(side);
+  const Vec3 at = P0.col(0) + 0.45 * along;
+  const auto bar_at = [&](double x) {
+    P3 B(3, 2);
+    B.col(0) = at + x * away - 0.2 * side;
+    B.col(1) = at + x * away + 0.2 * side;
+    return B;
+  };
+  PushedRun out;
+  double x = 0.10;
+  P3 chain_prev = P0, bar_prev = bar_at(x);
+  for (int f = 0; f < 80; ++f) {
+    x = std::max(0.01, x - 0.002);
+    const P3 B = bar_at(x);
+    sc.fk(q);
+    step.set_chain(a, sc.points(0), sc.jacobian(0));
+    step.set_chain_points(bar, B);
+    q += step.solve(q, SceneKinematics{&sc});
+    sc.fk(q);
+    const P3 now = sc.points(0);
+    out.min_gap = std::min(out.min_gap, topocoords::chain_distance(now, B) - 0.04);
+    out.contacts += topocoords::swept_contact(chain_prev, now, bar_prev, B, 0.04).contact ? 1 : 0;
+    chain_prev = now;
+    bar_prev = B;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("step guard: a partner that moves in erodes the margin under 'not closer'; recover keeps it") {
+  // GuardSettings::recover = 0 (the default): each frame the bar comes 2 mm closer and the row
+  // only forbids the chain to close in further, so the gap shrinks by the bar's motion until
+  // the capsules touch. recover = 0.5: the row asks the chain to step back by half the deficit,
+  // and the gap settles near margin - 2 mm with no contact.
+  const PushedRun eroded = pushed_by_partner(0.0), kept = pushed_by_partner(0.5);
+  INFO("not closer: min gap " << eroded.min_gap << ", contacts " << eroded.contacts << "; recover 0.5: min gap "
+                              << kept.min_gap << ", contacts " << kept.contacts);
+  CHECK(eroded.min_gap < 0.003);
+  CHECK(kept.min_gap > 0.006);
+  CHECK(kept.contacts == 0);
+}
+
 TEST_CASE("step guard: bad radii, rows and bounds are InvalidInput and change nothing") {
   SerialChains sc({4, 4}, {Vec3(0, 0, 0), Vec3(0.2, 0, 0)});
   const VecX q = VecX::Zero(sc.nq());
@@ -411,6 +479,12 @@ TEST_CASE("step guard: bad radii, rows and bounds are InvalidInput and change no
     step.solve(q);
     CHECK(step.report().status == StepStatus::InvalidInput);
     step.settings().guard.damping = 0.5;
+    for (const double recover : {-0.1, 1.5, nan}) {
+      step.settings().guard.recover = recover;
+      step.solve(q);
+      CHECK(step.report().status == StepStatus::InvalidInput);
+    }
+    step.settings().guard.recover = 0;
     step.solve(q);
     CHECK(step.report().status == StepStatus::Solved);
   }

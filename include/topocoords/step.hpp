@@ -668,6 +668,7 @@ class TopologyStep {
     }
     if (g.enabled && !(g.activation >= Scalar(0) && g.margin >= Scalar(0) &&
                        g.damping > Scalar(0) && g.damping <= Scalar(1) &&
+                       g.recover >= Scalar(0) && g.recover <= Scalar(1) &&
                        std::isfinite(g.activation) && std::isfinite(g.margin))) {
       return false;
     }

@@ -60,6 +60,13 @@ struct GuardSettings {
   Scalar activation = Scalar(0.1);  ///< gap below which a segment pair gets a row
   Scalar margin = Scalar(0.01);     ///< d_safe - (r_a + r_b)
   Scalar damping = Scalar(0.5);     ///< xi in (0, 1]: the share of the gap to d_safe a step may close
+  /// rho in [0, 1]: inside the margin (d < d_safe) a row asks grad d . J dq >= rho (d_safe - d),
+  /// a step back out by that share of the deficit; 0 (the default) is "not closer". For partners
+  /// that move on their own (a captured character, a ring the caller moves): each frame they
+  /// move in, "not closer" keeps the smaller gap, and the margin erodes frame by frame
+  /// (docs/step.md, "Partners that move on their own"). Where the rows cannot all hold, the
+  /// relaxed problem drops the recovery (lower bound 0: dq = 0 stays feasible there).
+  Scalar recover = Scalar(0);
   /// QP solves repeated when the step would bring a segment pair without a row within d_safe
   /// (to first order: its distance minus its endpoints' displacements |J dq|).
   int max_resolves = 3;

@@ -7,7 +7,8 @@
 //
 // with grad d from the closest points x = a_i + s (a_i+1 - a_i), y = b_j + t (b_j+1 - b_j) and
 // n = (x - y) / d:  grad d . J dq = n . ((1-s) J a_i + s J a_i+1 - (1-t) J b_j - t J b_j+1) dq.
-// Where d < d_safe already the row becomes "not closer" (lower bound 0); where the capsules are in
+// Where d < d_safe already the row becomes "not closer" (lower bound 0), or with
+// GuardSettings::recover = rho > 0 "back out": rho (d_safe - d); where the capsules are in
 // contact (d < r_a + r_b) the objective also asks for the separation xi (d_safe - d) (a linear
 // term: the rows stay feasible at dq = 0). Segment pairs that share an endpoint are not guarded;
 // for a chain with itself (a self pair) neither are neighbours |i - j| <= 1, and each segment pair
@@ -114,11 +115,13 @@ struct GuardLimits {
   Scalar safe = Scalar(0);     // d_safe
   Scalar activation = Scalar(0);
   Scalar damping = Scalar(1);
-  /// grad d . J dq >= lower_bound(d): approach at most xi of the way to d_safe; "not closer"
-  /// inside the margin and in contact (where push_out(d) is asked for through the objective).
+  Scalar recover = Scalar(0);
+  /// grad d . J dq >= lower_bound(d): approach at most xi of the way to d_safe; inside the
+  /// margin and in contact step back out by rho of the deficit ("not closer" for rho = 0; in
+  /// contact push_out(d) is also asked for through the objective).
   Scalar lower_bound(Scalar d) const {
     if (d >= safe) return -damping * (d - safe);
-    return Scalar(0);
+    return recover * (safe - d);
   }
   /// The separation asked for (through the objective, step_qp.hpp) from a pair in contact.
   Scalar push_out(Scalar d) const { return d < contact ? damping * (safe - d) : Scalar(0); }

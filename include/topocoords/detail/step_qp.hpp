@@ -382,7 +382,7 @@ inline bool restore_approached_pairs(StepModel<Scalar>& model, Scalar far_distan
   return any;
 }
 
-/// The guard's distances for a pair: contact r_a + r_b, d_safe, activation, damping.
+/// The guard's distances for a pair: contact r_a + r_b, d_safe, activation, damping, recover.
 template <class Scalar>
 inline step_guard::GuardLimits<Scalar> guard_limits(const StepModel<Scalar>& model,
                                                     const Pair<Scalar>& p,
@@ -393,6 +393,7 @@ inline step_guard::GuardLimits<Scalar> guard_limits(const StepModel<Scalar>& mod
   lim.safe = lim.contact + settings.guard.margin;
   lim.activation = std::max(settings.guard.activation, settings.guard.margin);
   lim.damping = settings.guard.damping;
+  lim.recover = settings.guard.recover;
   return lim;
 }
 
