@@ -12,6 +12,8 @@ foreach(_src IN LISTS _tc_example_sources)
   add_executable(${_name} "${_src}")
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  # Examples that read the shipped captured motion (examples/data/, docs/mocap.md).
+  target_compile_definitions(${_name} PRIVATE TOPOCOORDS_EXAMPLES_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
   # The step compiled once (docs/integration.md, "Compile time"), except in engine_integration,
   # which builds header-only as an engine including the headers does.
   if(NOT _name STREQUAL "engine_integration")

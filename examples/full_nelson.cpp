@@ -6,6 +6,7 @@
 //   full_nelson                 the table and the RESULT line
 //   full_nelson --svg PATH      also a picture of the motion
 //   full_nelson --frames PATH   also the motion as CSV "frame,chain,point,x,y,z" with a sidecar
+// The clip is read from examples/data/ (TOPOCOORDS_EXAMPLES_DATA_DIR, set by examples/CMakeLists.txt).
 //   full_nelson --quiet         only the RESULT line
 //
 // The scene (examples/common/full_nelson_scene.hpp, shared with bench_step's full_nelson row):
@@ -13,24 +14,28 @@
 // the defender the clip scaled to 0.85, 0.32 m in front; paths attacker left arm, right arm,
 // torso, defender head top – left hand, head top – right hand, torso (section 4.1's paths).
 //
-//   authoring   keyframe k at clip frame 35 k (k = 1..5) from keyframe k - 1 (the first from
-//               the rest pose) against the defender's pose at that frame, by make_keyframe with
-//               writhe targets of the four attacker-arm / defender-path pairs (writhe tasks,
-//               weight 10 on the targeted ones, 0 on the others, which stay guarded), guards on
-//               every other pair that can touch, a soft pull to the rest pose (0.005), joint
-//               limits, trust region 0.05 rad, certified on the forward kinematics.
-//   topology    track_keyframes rest -> K1 .. K5, 35 steps a segment, one step per clip frame:
-//               before each step the defender's points are set to the clip's next frame (where
-//               it will be when the step is applied: docs/step.md, "Partners that move on their
-//               own"); pair tracking (weight 10) of the four arm / path pairs' full (w, d, c)
-//               with the keyframes' own matrices, guards on the rest, a soft pose pull to the
-//               segment's keyframe (10 t^2), certified on the forward kinematics.
+//   authoring   keyframe k (k = 1..5) against the defender's pose at clip frame 35 k, from the
+//               rest pose (standing behind, arms down: clear of the defender at every frame), by
+//               make_keyframe with writhe targets of the attacker-arm / defender-path pairs
+//               (writhe tasks, weight 10 on the targeted ones, 0 on the others, which stay
+//               guarded), guards on every other pair that can touch, a soft pull to the rest pose
+//               (0.005), joint limits, trust region 0.05 rad, certified on the forward kinematics.
+//   topology    rest -> K1 .. K5, 140 steps a segment, 4 per clip frame (the defender linear
+//               between its frames); before each step the defender's points are set one clip
+//               frame ahead (where it is about to be); the six arm / defender-path pairs' writhes
+//               go linearly from keyframe to keyframe (writhe tasks, weight 10: the twist is held,
+//               where along the arms it sits is free, so an arm can slide out of the way of a limb
+//               the defender moves into it), a soft pose pull to the segment's keyframe
+//               (10 t^2), every other pair guarded; guard margin 0.04 m with
+//               GuardSettings::recover = 1 (the defender moves in on its own: the attacker steps
+//               back out, docs/step.md "Partners that move on their own"); each step certified on
+//               the forward kinematics. No snap: each segment starts where the last one ended.
 //
 // Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
 // contacts = frame pairs whose swept motion (both characters' points moving linearly between
 // frames) cannot be certified to keep two capsules apart, over the 10 pairs of
 // full_nelson_pairs(); min_distance = the certified minimum clearance; max_keyframe_error = the
-// largest |w - w_k| of the four tracked pairs at each keyframe's last stepped frame (bar 0.05);
+// largest |w - w_k| of the six tracked pairs at each keyframe's frame (bar 0.05);
 // hold_writhe_min = the smallest |w| of a hold pair over the frames of the segments that begin
 // and end holding it (a target of |w| >= 0.3 at both keyframes); synthesis_ms = the whole
 // topology motion (all steps), median of 5 runs.
@@ -53,14 +58,12 @@
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
 #include "topocoords/coordinates.hpp"
+#include "topocoords/distance.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/keyframe.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 
-#ifndef TOPOCOORDS_EXAMPLES_DATA_DIR
-#define TOPOCOORDS_EXAMPLES_DATA_DIR "examples/data"
-#endif
 
 namespace {
 
@@ -79,6 +82,11 @@ constexpr int kSegmentFrames = 35;  // clip frames between keyframes
 /// the 30 Hz capture, so that a punch moves the defender's hand a few cm per step, not 15.
 constexpr int kSubsteps = 4;
 constexpr double kHoldTarget = 0.3;  // a target at least this large is a hold
+/// The guard's margin (authoring and motion): the defender's limbs move up to 7 cm a clip
+/// frame; 4 cm of room, recovered whenever it moves in (GuardSettings::recover = 1), and the
+/// defender's points taken one clip frame ahead when the step is solved, keep every pair apart.
+constexpr double kMargin = 0.04;
+constexpr double kLookahead = 1.0;  // clip frames
 
 /// One authored keyframe: its name and its writhe targets (index into kTracked, w); NaN-free.
 struct Hold {
@@ -88,13 +96,13 @@ struct Hold {
 
 /// K1: the left arm hooks the defender's left arm (a half nelson); K2: both arms (the full
 /// hold); K3: the left arm lets go almost entirely, the right keeps its hook; K4: both hook
-/// deeper; K5: back to the full hold.
+/// deeper; K5: the right lets go (the defender's right arm is punching away), the left holds.
 const std::vector<Hold> kHolds = {
-    {"left hook (half nelson)", {{0, 0.40}, {4, 0.0}}},
-    {"both hooks (full hold)", {{0, 0.40}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
-    {"left lets go, right holds", {{0, 0.10}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
-    {"both hook deeper", {{0, 0.50}, {3, -0.50}, {4, 0.0}, {5, 0.0}}},
-    {"full hold again", {{0, 0.40}, {3, -0.40}, {4, 0.0}, {5, 0.0}}},
+    {"left hook (half nelson)", {{0, 0.40}}},
+    {"both hooks (full hold)", {{0, 0.40}, {3, -0.40}}},
+    {"left lets go, right holds", {{0, 0.10}, {3, -0.40}}},
+    {"both hook deeper", {{0, 0.50}, {3, -0.50}}},
+    {"the right lets go, the left holds", {{0, 0.40}}},
 };
 
 std::vector<Coords> tracked_coords(const std::vector<P3>& P) {
@@ -103,8 +111,8 @@ std::vector<Coords> tracked_coords(const std::vector<P3>& P) {
   return c;
 }
 
-/// The topology-space motion: frame f = clip frame f (the attacker after the step into it), and
-/// after each segment its snap to the keyframe (the same clip frame again).
+/// The topology-space motion: frame 0 = the rest pose at clip frame 0, then one frame per step
+/// (the attacker after it, the defender at its clip time).
 struct TopologyRun {
   ex::Motion motion;
   std::vector<double> clip_time;  // of each recorded frame, in clip frames
@@ -119,14 +127,11 @@ struct TopologyRun {
 /// segment's keyframe pose (weight 10 t^2), every other pair guarded.
 TopologyRun run_topology(ex::FullNelsonBody& body, const ex::FullNelsonPartner& partner, const std::vector<VecX>& keys) {
   ex::FullNelsonStep s(body);
-  const double wt = std::getenv("FN_W") ? std::atof(std::getenv("FN_W")) : 10.0;
-  if (std::getenv("FN_STEP")) s.step.settings().max_step = std::atof(std::getenv("FN_STEP"));
-  if (std::getenv("FN_ACT")) s.step.settings().guard.activation = std::atof(std::getenv("FN_ACT"));
-  const double look = std::getenv("FN_LOOK") ? std::atof(std::getenv("FN_LOOK")) : 0.0;
-  if (std::getenv("FN_MARGIN")) s.step.settings().guard.margin = std::atof(std::getenv("FN_MARGIN"));
+  s.step.settings().guard.margin = kMargin;
+  s.step.settings().guard.recover = 1.0;  // the defender moves in on its own: step back out
   std::vector<int> tasks;
   for (const auto& p : kTracked) {
-    tasks.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, wt));
+    tasks.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 10.0));
   }
   for (const auto& p : ex::full_nelson_pairs())
     if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
@@ -153,7 +158,7 @@ TopologyRun run_topology(ex::FullNelsonBody& body, const ex::FullNelsonPartner& 
     for (int f = 1; f <= n; ++f) {
       ++step;
       const double t = static_cast<double>(f) / n, clip = static_cast<double>(step) / kSubsteps;
-      body.set_partner(partner.chains_at(clip + look));  // where the defender will be
+      body.set_partner(partner.chains_at(clip + kLookahead));  // where the defender will be
       s.load(q);
       for (std::size_t p = 0; p < tasks.size(); ++p) s.step.set_writhe_target(tasks[p], (1 - t) * w_key[k - 1][p] + t * w_key[k][p]);
       s.step.set_weight(pose, 10.0 * t * t);
@@ -169,9 +174,6 @@ TopologyRun run_topology(ex::FullNelsonBody& body, const ex::FullNelsonPartner& 
     }
     seg.max_pose_gap = (keys[k] - q).cwiseAbs().maxCoeff();
     run.last_stepped.push_back(q);
-    q = keys[k];  // the snap
-    run.motion.add_frame(body.points(q));
-    run.clip_time.push_back(static_cast<double>(step) / kSubsteps);
     seg.q = q;
     run.segments.push_back(seg);
   }
@@ -217,7 +219,7 @@ int main(int argc, char** argv) {
   }
   for (const auto& p : pairs)
     if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) author.step.add_guard_pair(author.chain[p.first], author.chain[p.second]);
-  if (std::getenv("FN_MARGIN")) author.step.settings().guard.margin = std::atof(std::getenv("FN_MARGIN"));
+  author.step.settings().guard.margin = kMargin;
   const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
   auto load = [&](const VecX& q) {
@@ -236,7 +238,7 @@ int main(int argc, char** argv) {
       author.step.set_weight(writhe_task[target.first], 10.0);
       t.push_back(topocoords::KeyframeTarget<double>::writhe(writhe_task[target.first], target.second));
     }
-    authored.push_back(topocoords::make_keyframe(author.step, t, keys.back(), load,
+    authored.push_back(topocoords::make_keyframe(author.step, t, q_rest, load,
                                                  topocoords::KeyframeAuthoringOptions<double>(),
                                                  [](int, const VecX&) {}, points_at));
     if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
@@ -289,14 +291,6 @@ int main(int argc, char** argv) {
     }
   }
 
-  if (std::getenv("FN_DEBUG")) {
-    for (const auto& p : pairs) {
-      const auto ev = topo.contact_events(p.first, p.second, radii[p.first] + radii[p.second]);
-      std::printf("pair %zu-%zu: %zu contacts:", p.first, p.second, ev.size());
-      for (const auto& e : ev) std::printf(" %zu(clip %.2f)", e.frame, run.clip_time[e.frame]);
-      std::printf("\n");
-    }
-  }
   if (!opt.quiet) {
     std::printf("full_nelson: Fig. 12, 13b of Ho & Komura 2009 (attacker: the humanoid, arms moving; defender: "
                 "captured, CMU subject 2 trial 5, %ld frames at 30 fps, scaled 0.85; capsules %.2f / %.2f m)\n\n",
@@ -325,12 +319,12 @@ int main(int argc, char** argv) {
         if (std::abs(want_key[k][p].writhe) >= 0.1)
           std::printf("  K%zu %s  %s   target %s\n", k + 1, kTrackedNames[p], fmt(at_key[k][p]).c_str(), fmt(want_key[k][p]).c_str());
     const Pairs attacker(pairs.begin(), pairs.begin() + 3), across(pairs.begin() + 3, pairs.end());
-    std::printf("\n%zu frames (%zu steps, %d per clip frame, and %zu snaps); contacts: attacker with itself %d, "
+    std::printf("\n%zu frames (%zu steps, %d per clip frame); contacts: attacker with itself %d, "
                 "with the defender %d; min clearance %+.4f m; %d steps not Solved, %d backtracks\n",
-                topo.frames(), topo.frames() - 1 - run.segments.size(), kSubsteps, run.segments.size(), topo.count_contacts(attacker, radii),
+                topo.frames(), topo.frames() - 1, kSubsteps, topo.count_contacts(attacker, radii),
                 topo.count_contacts(across, radii), min_distance, run.not_solved, run.backtracks);
     for (std::size_t k = 0; k < run.segments.size(); ++k)
-      std::printf("  segment %zu: %d steps, gap to the keyframe before its snap %.1e rad\n", k + 1, run.segments[k].frames,
+      std::printf("  segment %zu: %d steps, |q - q_k|_inf at its end %.1e rad\n", k + 1, run.segments[k].frames,
                   run.segments[k].max_pose_gap);
     std::printf("keyframe errors (bars: writhe 0.05): writhe %.4f; of the held pairs (|w_k| >= 0.1): density %.4f rad, "
                 "centre %.3f segments; hold writhe >= %.3f; synthesis %.1f ms (median of 5)\n",
@@ -347,20 +341,19 @@ int main(int argc, char** argv) {
     ex::SvgOptions so;
     so.title = "Full Nelson: holds authored in topology space, kept against a captured defender (Ho & Komura 2009, Fig. 12, 13b)";
     char sub[200];
-    std::snprintf(sub, sizeof sub, "rest -> left hook -> both hooks -> left lets go -> deeper -> full hold; the defender "
-                  "punches (CMU 02_05). %d contacts.", contacts);
+    std::snprintf(sub, sizeof sub, "rest -> left hook -> both hooks -> left lets go -> both deeper -> the right lets go; the "
+                  "defender punches (CMU 02_05). %d swept contacts.", contacts);
     so.subtitle = sub;
     std::vector<std::size_t> shown = {0};
     std::size_t at = 0;
     for (const auto& sgm : run.segments) {
-      at += static_cast<std::size_t>(sgm.frames) + 1;  // the steps and the snap
+      at += static_cast<std::size_t>(sgm.frames);
       shown.push_back(at);
     }
-    if (std::getenv("FN_SHOW")) { shown.clear(); for (const char* p = std::getenv("FN_SHOW"); *p;) { char* e; shown.push_back(std::strtoul(p, &e, 10)); p = *e ? e + 1 : e; } }
     so.row_frames = {shown};
-    so.row_titles = {"from behind the attacker, on its right: the keyframes' frames (the defender in its clip's pose there)"};
+    so.row_titles = {"from behind and above the attacker: rest, then each segment's last frame (the defender as captured then)"};
     so.chain_names = body.names;
-    so.view = ex::view_from(20, -140);
+    so.view = ex::view_from(35, -150);
     if (!ex::svg_motions({&topo}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;
