@@ -11,6 +11,7 @@ foreach(_src IN LISTS _tc_bench_sources)
                                          topocoords_instantiations benchmark::benchmark)
   # bench_step times the examples' scenes (examples/common/*_scene.hpp)
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/examples")
+  target_compile_definitions(${_name} PRIVATE TOPOCOORDS_EXAMPLES_DATA_DIR="${PROJECT_SOURCE_DIR}/examples/data")
 endforeach()
 
 # bench_qp reports the Ipopt adapter beside the built-in solver when topocoords::ipopt exists.

@@ -12,6 +12,9 @@
 //               against the defender's head-to-hand path of the same side, both tracked; all
 //               four feet held; guards: attacker arms against the defender's torso.
 //                                                                            Target <= 300 us.
+//   full_nelson the full_nelson example's frame (examples/common/full_nelson_scene.hpp): the
+//               attacker's arms holding a captured defender set from the clip every frame, six
+//               held writhes, four guard pairs (margin 0.04, recover), certified on FK.
 //   chair       the chair example's frame (examples/common/chair_scene.hpp): both arms and the
 //               torso against a chair of 18 pipes, all 39 pairs tracked (w, d, c) and guarded,
 //               certified on the forward kinematics.
@@ -44,8 +47,9 @@
 #include <vector>
 
 #include "common/chair_scene.hpp"
-#include "topocoords/keyframe.hpp"
+#include "common/full_nelson_scene.hpp"
 #include "common/shirt_scene.hpp"
+#include "topocoords/keyframe.hpp"
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/step.hpp"
@@ -431,6 +435,73 @@ void BM_Step_octopus288(benchmark::State& state) { run(state, octopus288(true));
 void BM_Step_octopus288_all_pairs(benchmark::State& state) { run(state, octopus288(false)); }
 void BM_Step_through_rings(benchmark::State& state) { run(state, through_rings()); }
 void BM_Step_bundle(benchmark::State& state) { run(state, bundle()); }
+/// The full_nelson example's frame (examples/common/full_nelson_scene.hpp): the attacker's arms
+/// holding the captured defender (its three paths set from the shipped clip every frame, clip
+/// frames 70-105 at 4 steps a frame, then again), the both-hooks keyframe authored once before
+/// the loop as in the example; the six arm / defender-path writhes held (writhe tasks, weight
+/// 10), the other four pairs guarded, margin 0.04 with recover = 1, a soft pose pull, certified
+/// on the forward kinematics.
+void BM_Step_full_nelson(benchmark::State& state) {
+  namespace ex = topocoords_examples;
+  ex::FullNelsonPartner partner;
+  std::string error;
+  if (!partner.load(std::string(TOPOCOORDS_EXAMPLES_DATA_DIR) + "/cmu_002_05_excerpt.bvh", error)) {
+    state.SkipWithError(error.c_str());
+    return;
+  }
+  ex::FullNelsonBody body(partner.chains(70));
+  const VecX q_rest = body.rest_pose();
+  const std::vector<std::pair<std::size_t, std::size_t>> held = {{0, 3}, {0, 4}, {1, 3}, {1, 4}, {0, 5}, {1, 5}};
+  VecX key;
+  {
+    ex::FullNelsonStep author(body);
+    author.step.settings().guard.margin = 0.04;
+    const int left = author.step.add_writhe_tracking({{author.chain[0], author.chain[3]}}, {1.0}, 10.0);
+    const int right = author.step.add_writhe_tracking({{author.chain[1], author.chain[4]}}, {1.0}, 10.0);
+    for (const auto& p : ex::full_nelson_pairs())
+      if (!(p.first < 2 && (p.second == 3 || p.second == 4))) author.step.add_guard_pair(author.chain[p.first], author.chain[p.second]);
+    const auto result = topocoords::make_keyframe(
+        author.step,
+        {topocoords::KeyframeTarget<double>::writhe(left, 0.4), topocoords::KeyframeTarget<double>::writhe(right, -0.4)},
+        q_rest, [&](const VecX& q) { author.load(q); }, topocoords::KeyframeAuthoringOptions<double>(),
+        [](int, const VecX&) {}, [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& p) { author.trial_points(q, p); });
+    if (result.status != topocoords::KeyframeStatus::Reached) {
+      state.SkipWithError("full_nelson: the keyframe was not authored");
+      return;
+    }
+    key = result.q;
+  }
+  ex::FullNelsonStep s(body);
+  s.step.settings().guard.margin = 0.04;
+  s.step.settings().guard.recover = 1.0;
+  const auto P = body.points(key);
+  for (const auto& p : held) {
+    const int t = s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 10.0);
+    s.step.set_writhe_target(t, topocoords::writhe(P[p.first], P[p.second]));
+  }
+  for (const auto& p : ex::full_nelson_pairs())
+    if (std::find(held.begin(), held.end(), p) == held.end()) s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
+  const int pose = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 10.0);
+  const MatX I = MatX::Identity(body.nq(), body.nq());
+  auto points_at = [&](const VecX& trial, std::vector<Eigen::Matrix3Xd>& points) { s.trial_points(trial, points); };
+  VecX q = key;
+  FrameStats stats;
+  long frame = 0;
+  for (auto _ : state) {
+    const double clip = 70.0 + static_cast<double>(frame % 140) / 4.0;
+    if (frame % 140 == 0) q = key;
+    body.set_partner(partner.chains_at(clip + 1.0));
+    s.load(q);
+    s.step.set_kinematic_rows(pose, I, key - q);
+    const VecX& dq = s.step.solve(q, points_at);
+    benchmark::DoNotOptimize(dq.data());
+    stats.add(s.step.report());
+    q += dq;
+    ++frame;
+  }
+  stats.write(state, s.step);
+}
+
 void BM_Step_two_humans(benchmark::State& state) { run(state, two_humans()); }
 /// examples/shirt.cpp's scene (examples/common/shirt_scene.hpp): the humanoid, three limbs and
 /// the six moving rings of the shirt, three LoopSequences, 21 guard pairs, the posture rows,
@@ -474,6 +545,7 @@ BENCHMARK(BM_Step_through_rings)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_bundle)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_chair)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Step_shirt)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_Step_full_nelson)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_human42)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_FK_only_two_humans)->Unit(benchmark::kMicrosecond);
 
