@@ -363,6 +363,7 @@ int main(int argc, char** argv) {
   auto load = [&](const VecX& q) { author.load(q); };
   auto points_at = [&](const VecX& q, std::vector<P3>& points) { author.trial_points(q, points); };
   std::vector<VecX> keys = {q_rest};
+  std::vector<double> author_step_ms;
   std::vector<topocoords::KeyframeResult<double>> authored;
   int reached = 0;
   for (const Key& k : kKeys) {
@@ -377,7 +378,8 @@ int main(int argc, char** argv) {
     }
     authored.push_back(topocoords::make_keyframe(author.step, t, keys.back(), load,
                                                  topocoords::KeyframeAuthoringOptions<double>(),
-                                                 [](int, const VecX&) {}, points_at));
+                                                 [&](int, const VecX&) { author_step_ms.push_back(1e3 * author.step.report().time_total); },
+                                                 points_at));
     if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
     keys.push_back(authored.back().q);
   }
@@ -428,7 +430,10 @@ int main(int argc, char** argv) {
       std::printf("K%zu %-46s %-42s %-12s %6d  %s\n", k + 1, kKeys[k].name, tg.c_str(),
                   topocoords::to_string(authored[k].status), authored[k].frames, got.c_str());
     }
-    std::printf("authoring: %.0f ms\n\n", author_ms);
+    double human_moved = 0;
+    for (const VecX& q : keys) human_moved = std::max(human_moved, (q - q_rest).tail(scene.nq() - scene.n_oct).cwiseAbs().maxCoeff());
+    std::printf("authoring: %.0f ms, %zu steps, step median %.3f ms; the human's joints moved by at most %.3f rad\n\n",
+                author_ms, author_step_ms.size(), median(author_step_ms), human_moved);
     std::printf("topology-space motion: %zu frames, %zu steps (%d not Solved, %d certification halvings), "
                 "far rule (D_far = %.2f m) skipped %.1f of 68 pairs per step\n",
                 topo.frames(), run.step_ms.size(), run.not_solved, run.backtracks, kFar, run.skipped);
@@ -464,11 +469,14 @@ int main(int argc, char** argv) {
     so.title = "octopus_human: an octopus tangles its legs with a human (Ho & Komura 2009, Fig. 2c)";
     char sub[220];
     std::snprintf(sub, sizeof sub, "rest -> K1 (legs 2, 6 round the arms) -> K2 (+ leg 3 round the torso, leg 4 round the "
-                  "right leg); the human is constrained. Contacts %d, max |leg-pair writhe| %.3f <= 0.5.", contacts, max_w);
+                  "right leg); %s. Contacts %d, max |leg-pair writhe| %.3f <= 0.5.",
+                  active == 1 ? "both characters move" : "the human is constrained", contacts, max_w);
     so.subtitle = sub;
-    std::vector<std::size_t> f = {run.key_frames[0], (run.key_frames[0] + run.key_frames[1]) / 2, run.key_frames[1],
-                                  (run.key_frames[1] + run.key_frames[2]) / 2, run.key_frames[2]};
-    so.row_frames = {f, f};
+    // front: rest, K1, the middle of the second segment, K2; from above: K1 and K2
+    const std::vector<std::size_t> f = {run.key_frames[0], run.key_frames[1], (run.key_frames[1] + run.key_frames[2]) / 2,
+                                        run.key_frames[2]};
+    so.row_frames = {f, {run.key_frames[1], run.key_frames[2]}};
+    so.trail = 2;
     so.row_titles = {"from the front, on the human's left, a little above", "from above (the human faces down the page)"};
     so.panel = 280;
     so.chain_names = chain_names();
@@ -476,12 +484,10 @@ int main(int argc, char** argv) {
     for (std::size_t c = 0; c < kLegs; ++c) so.colours[c] = c;
     so.chain_names[kLArm] = "human";
     so.view = ex::view_from(15, 35);
-    ex::SvgOptions back = so;
-    back.view = ex::view_from(80, 0);
-    // two rows of the same motion, two views: the SVG takes one view, so draw the second from a
-    // rotated copy of the motion
+    // two rows of the same motion, two views: the SVG takes one view, so the second row is a
+    // rotated copy of the motion (so.view * turn = the view from above)
     ex::Motion rotated;
-    const Eigen::Matrix3d turn = so.view.transpose() * back.view;
+    const Eigen::Matrix3d turn = so.view.transpose() * ex::view_from(80, 0);
     for (std::size_t fr = 0; fr < topo.frames(); ++fr) {
       ex::Motion::Frame chains;
       for (std::size_t c = 0; c < topo.chains(fr); ++c) chains.push_back(turn * topo.chain(fr, c));
