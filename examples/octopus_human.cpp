@@ -21,27 +21,34 @@
 // Paths (chains of the step): legs 0-7 (mantle -> tip, 13 points, capsules 0.015 m), the
 // human's left arm, right arm (shoulder -> hand tip, 0.04 m), torso (pelvis -> head top,
 // 0.09 m), left leg, right leg (hip -> toe tip, 0.06 m).
-// Pairs: the 28 leg pairs (guard + writhe bound 0.5) and the 40 leg–human-path pairs (guard;
-// tracked in the interpolation). Far-pair rule: far_distance = 0.1 m. Every step is certified on
-// the forward kinematics (solve(q, points_at)).
+// Pairs: the 28 leg pairs (guard + writhe bound 0.5) and the 40 leg–human-path pairs (guard).
+// Far-pair rule: far_distance = 0.1 m. Every step is certified on the forward kinematics
+// (solve(q, points_at)).
 //
 //   authoring   K1 from the rest pose, K2 from K1, by make_keyframe with writhe targets of
-//               leg–limb pairs (writhe tasks, weight 10, bars 0.05), a soft pull towards the rest
-//               pose (weight 0.005), joint limits, trust region 0.05 rad.
+//               leg–limb pairs (writhe tasks, weight 10, bars 0.05; a task without a target in a
+//               keyframe has weight 0), no pull towards the rest pose (the legs no target names
+//               stay where they are: the step's least-norm dq), joint limits, trust region
+//               0.05 rad.
 //   topology    track_keyframes rest -> K1 -> K2, 60 steps a segment plus up to 40 settling
-//               steps, pair tracking (weight 10) of the 40 leg–human pairs with the keyframes'
-//               own writhe matrices, a soft pose pull towards the segment's keyframe (10 t^2).
+//               steps (until 5e-3 rad), pair tracking (weight 10) of the 4 leg–human pairs the
+//               keyframes target, with the keyframes' own writhe matrices, a soft pose pull
+//               towards the segment's keyframe (weight 1 t^2); the other 36 leg–human pairs
+//               and the leg pairs are guarded, the leg pairs bounded.
 //
 // Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
 // contacts = frame pairs whose swept motion cannot be certified to keep two capsules apart
 // (topocoords::swept_contact), per group (leg–leg, leg–arm, leg–torso, leg–human leg);
 // max_leg_pair_writhe = the largest |writhe| of any leg pair over all frames (the bound holds on
-// the actual writhe: tolerance 0); keyframe errors = |w - w_k| of the 40 tracked pairs at each
+// the actual writhe: tolerance 0); keyframe errors = |w - w_k| of the 4 tracked pairs at each
 // keyframe's last stepped frame (bar 0.05); step_ms_median = the median of report().time_total
-// over the topology motion's steps.
+// over the topology motion's steps; synthesis_ms = the whole topology motion (one run: the
+// step's set-up, every step, the recording); steps = its steps.
+// Exit 0 only when reached == 2, contacts == 0 and max_leg_pair_writhe <= 0.5.
 //
 // Last line: RESULT octopus_human keyframes=2 reached=.. contacts=.. max_leg_pair_writhe=..
 //            step_ms_median=.. max_keyframe_error=.. min_clearance=.. synthesis_ms=.. steps=..
+//            joint_contacts=.. (the joint-space interpolation of the same keyframes, for comparison)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -389,6 +396,13 @@ int main(int argc, char** argv) {
   const TopologyRun run = run_topology(scene, cast, keys);
   const ex::Motion& topo = run.motion;
 
+  // ---- for comparison: joint-space interpolation of the same keyframes, as many frames ----
+  ex::Motion joint;
+  joint.add_frame(scene.points(keys[0]));
+  for (std::size_t k = 0; k + 1 < keys.size(); ++k)
+    for (int f = 1; f <= kSegmentFrames; ++f)
+      joint.add_frame(scene.points(topocoords::interpolate_joints(keys[k], keys[k + 1], static_cast<double>(f) / kSegmentFrames)));
+
   // ---- measurements, from the recorded frames ----
   const auto R = radii();
   const Pairs ll = leg_pairs();
@@ -397,6 +411,12 @@ int main(int argc, char** argv) {
   const int c_ll = topo.count_contacts(ll, R), c_la = topo.count_contacts(leg_arm, R);
   const int c_lt = topo.count_contacts(leg_torso, R), c_lg = topo.count_contacts(leg_leg, R);
   const int contacts = c_ll + c_la + c_lt + c_lg;
+  const int j_ll = joint.count_contacts(ll, R), j_la = joint.count_contacts(leg_arm, R);
+  const int j_lt = joint.count_contacts(leg_torso, R), j_lg = joint.count_contacts(leg_leg, R);
+  const int joint_contacts = j_ll + j_la + j_lt + j_lg;
+  std::pair<std::size_t, std::size_t> joint_worst{0, 0};
+  std::size_t joint_worst_frame = 0;
+  const double joint_max_w = max_leg_writhe(joint, &joint_worst, &joint_worst_frame);
   const double clear_ll = topo.min_swept_clearance(ll, R), clear_lh = topo.min_swept_clearance(lh, R);
   std::pair<std::size_t, std::size_t> worst{0, 0};
   std::size_t worst_frame = 0;
@@ -442,6 +462,9 @@ int main(int argc, char** argv) {
                   run.segments[k].frames, run.segments[k].settle_frames, run.segments[k].max_pose_gap);
     std::printf("\ncontacts (swept)   leg-leg %d   leg-arm %d   leg-torso %d   leg-human leg %d   total %d\n", c_ll, c_la,
                 c_lt, c_lg, contacts);
+    std::printf("  joint space (interpolate_joints, %d frames a segment): leg-leg %d   leg-arm %d   leg-torso %d   "
+                "leg-human leg %d   total %d; max |leg-pair writhe| %.4f\n",
+                kSegmentFrames, j_ll, j_la, j_lt, j_lg, joint_contacts, joint_max_w);
     std::printf("min clearance      leg-leg %+.4f m   leg-human %+.4f m (certified, surface to surface)\n", clear_ll, clear_lh);
     std::printf("max |leg-pair writhe| %.4f (legs %zu, %zu at frame %zu; bound %.1f, tolerance 0)\n", max_w, worst.first,
                 worst.second, worst_frame, kLimit);
@@ -501,8 +524,8 @@ int main(int argc, char** argv) {
   }
   const bool ok = reached == 2 && contacts == 0 && max_w <= kLimit;
   std::printf("RESULT octopus_human keyframes=2 reached=%d contacts=%d max_leg_pair_writhe=%.4f step_ms_median=%.3f "
-              "max_keyframe_error=%.4f min_clearance=%.4f synthesis_ms=%.0f steps=%zu\n",
+              "max_keyframe_error=%.4f min_clearance=%.4f synthesis_ms=%.0f steps=%zu joint_contacts=%d\n",
               reached, contacts, max_w, step_ms_median, max_keyframe_error, std::min(clear_ll, clear_lh),
-              run.synthesis_ms, run.step_ms.size());
+              run.synthesis_ms, run.step_ms.size(), joint_contacts);
   return ok ? 0 : 1;
 }
