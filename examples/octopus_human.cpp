@@ -437,6 +437,16 @@ int main(int argc, char** argv) {
                 static_cast<long>(scene.n_oct), static_cast<long>(scene.n_oct), static_cast<long>(scene.n_oct),
                 static_cast<long>(scene.nq()), active == 1 ? "both characters move (human: arms only)" : "octopus active, human constrained");
     std::printf("keyframe                                         targets (leg-path w)                       status       frames  reached w\n");
+    {
+      const auto c0 = pair_coords(scene.points(keys[0]), wrap_pairs());
+      std::string w0;
+      for (std::size_t p = 0; p < c0.size(); ++p) {
+        char b[64];
+        std::snprintf(b, sizeof b, "%zu-%s %+.3f  ", wrap_pairs()[p].first, kHumanNames[wrap_pairs()[p].second - kLArm], c0[p].writhe);
+        w0 += b;
+      }
+      std::printf("0  rest: %s\n", w0.c_str());
+    }
     for (std::size_t k = 0; k < kKeys.size(); ++k) {
       std::string tg, got;
       const auto c = pair_coords(scene.points(keys[k + 1]), lh);
@@ -465,6 +475,13 @@ int main(int argc, char** argv) {
     std::printf("  joint space (interpolate_joints, %d frames a segment): leg-leg %d   leg-arm %d   leg-torso %d   "
                 "leg-human leg %d   total %d; max |leg-pair writhe| %.4f\n",
                 kSegmentFrames, j_ll, j_la, j_lt, j_lg, joint_contacts, joint_max_w);
+    for (const auto& p : lh) {
+      const auto events = joint.contact_events(p.first, p.second, R[p.first] + R[p.second]);
+      if (!events.empty())
+        std::printf("    leg %zu - %s: %zu contacts, frames %zu-%zu (keyframes at %d, %d)\n", p.first,
+                    kHumanNames[p.second - kLArm], events.size(), events.front().frame, events.back().frame + 1,
+                    kSegmentFrames, 2 * kSegmentFrames);
+    }
     std::printf("min clearance      leg-leg %+.4f m   leg-human %+.4f m (certified, surface to surface)\n", clear_ll, clear_lh);
     std::printf("max |leg-pair writhe| %.4f (legs %zu, %zu at frame %zu; bound %.1f, tolerance 0)\n", max_w, worst.first,
                 worst.second, worst_frame, kLimit);
