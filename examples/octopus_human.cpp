@@ -272,7 +272,7 @@ struct TopologyRun {
   std::vector<VecX> last_stepped;
   std::vector<std::size_t> key_frames;  // frame index of each keyframe's snap in the motion
   std::vector<topocoords::SegmentResult<double>> segments;
-  std::vector<double> step_ms;
+  std::vector<double> step_ms, qp_ms;
   int not_solved = 0, backtracks = 0;
   double synthesis_ms = 0, skipped = 0;
 };
@@ -314,6 +314,7 @@ TopologyRun run_topology(Scene& scene, const topocoords::Characters<double>& cas
     run.motion.add_frame(scene.points(q));
     const auto& r = s.step.report();
     run.step_ms.push_back(1e3 * r.time_total);
+    run.qp_ms.push_back(1e3 * r.time_qp);
     if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
     run.backtracks += r.backtracks;
     run.skipped += static_cast<double>(r.skipped_pairs);
@@ -494,8 +495,8 @@ int main(int argc, char** argv) {
         std::printf("   %zu-%s %+.3f (%+.3f)", wp[p].first, kHumanNames[wp[p].second - kLArm], got[p].writhe, want[p].writhe);
       std::printf("\n");
     }
-    std::printf("timing: step median %.3f ms, max %.3f ms; synthesis %.0f ms (%zu steps)\n", step_ms_median, step_ms_max,
-                run.synthesis_ms, run.step_ms.size());
+    std::printf("timing: step median %.3f ms (its QP %.3f ms), max %.3f ms; synthesis %.0f ms (%zu steps)\n", step_ms_median,
+                median(run.qp_ms), step_ms_max, run.synthesis_ms, run.step_ms.size());
   }
   if (!opt.frames_path.empty()) {
     ex::SidecarInfo side = ex::sidecar_for(topo, "octopus_human: topology-space interpolation", chain_names(), lh,
