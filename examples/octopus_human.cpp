@@ -31,16 +31,17 @@
 //               stay where they are: the step's least-norm dq), joint limits, trust region
 //               0.05 rad.
 //   topology    track_keyframes rest -> K1 -> K2, 60 steps a segment plus up to 40 settling
-//               steps (until 5e-3 rad), pair tracking (weight 10) of the 4 leg–human pairs the
-//               keyframes target, with the keyframes' own writhe matrices, a soft pose pull
-//               towards the segment's keyframe (weight 1 t^2); the other 36 leg–human pairs
-//               and the leg pairs are guarded, the leg pairs bounded.
+//               steps (until 5e-3 rad), pair tracking (weight 10), with the keyframes' own
+//               writhe matrices, of the 5 leg–human pairs the keyframes target and of the leg
+//               pairs that a keyframe brings near each other (|w| > 0.15 at a keyframe: 5
+//               pairs), a soft pose pull towards the segment's keyframe (weight 1 t^2); the
+//               other leg–human pairs and leg pairs are guarded, all 28 leg pairs bounded.
 //
 // Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
 // contacts = frame pairs whose swept motion cannot be certified to keep two capsules apart
 // (topocoords::swept_contact), per group (leg–leg, leg–arm, leg–torso, leg–human leg);
 // max_leg_pair_writhe = the largest |writhe| of any leg pair over all frames (the bound holds on
-// the actual writhe: tolerance 0); keyframe errors = |w - w_k| of the 4 tracked pairs at each
+// the actual writhe: tolerance 0); keyframe errors = |w - w_k| of the 10 tracked pairs at each
 // keyframe's last stepped frame (bar 0.05); step_ms_median = the median of report().time_total
 // over the topology motion's steps; synthesis_ms = the whole topology motion (one run: the
 // step's set-up, every step, the recording); steps = its steps.
@@ -228,13 +229,16 @@ struct Key {
   const char* name;
   std::vector<Wrap> wraps;
 };
-/// K1: leg 2 wraps the left arm, leg 6 the right arm (w = +-0.8: most of a turn each); K2: they
-/// keep their arms, leg 3 wraps the torso (from the human's left), leg 4 the right leg.
+/// K1: legs 1 and 2 wrap the left arm, leg 6 the right arm (w = +-0.8: most of a turn each of
+/// the short arm paths; the two legs on one arm come close to tangling: their bound matters);
+/// K2: they keep their arms, leg 3 wraps the torso (from the human's left), leg 4 the right leg.
 const std::vector<Key> kKeys = {
-    {"legs 2, 6 round the arms", {{2, kLArm, 0.8}, {6, kRArm, -0.8}}},
+    {"legs 1, 2 round the left arm, 6 the right", {{1, kLArm, 0.8}, {2, kLArm, 0.8}, {6, kRArm, -0.8}}},
     {"+ leg 3 round the torso, 4 the right leg",
-     {{2, kLArm, 0.8}, {6, kRArm, -0.8}, {3, kTorso, 0.5}, {4, kRLeg, -0.5}}},
+     {{1, kLArm, 0.8}, {2, kLArm, 0.8}, {6, kRArm, -0.8}, {3, kTorso, 0.5}, {4, kRLeg, -0.5}}},
 };
+/// Leg pairs whose |w| exceeds this at a keyframe are tracked in the interpolation too.
+constexpr double kTrackLegPair = 0.15;
 
 /// The leg–human pairs that some keyframe targets: tracked in the interpolation.
 Pairs wrap_pairs() {
@@ -244,8 +248,29 @@ Pairs wrap_pairs() {
       if (std::find(p.begin(), p.end(), std::make_pair(w.leg, w.human)) == p.end()) p.emplace_back(w.leg, w.human);
   return p;
 }
+/// The pairs tracked in the interpolation: the targeted leg–human pairs, then the leg pairs that
+/// some keyframe brings near each other (|w| > kTrackLegPair): their keyframe writhe matrices
+/// tell the interpolation how the legs lie against each other (without them the legs of one
+/// arm meet their bound on another way than the authoring's and the segment does not settle).
+Pairs tracked_pairs(Scene& scene, const std::vector<VecX>& keys) {
+  Pairs p = wrap_pairs();
+  for (const auto& lp : leg_pairs()) {
+    double w = 0;
+    for (const VecX& q : keys) {
+      const auto P = scene.points(q);
+      w = std::max(w, std::abs(topocoords::writhe(P[lp.first], P[lp.second])));
+    }
+    if (w > kTrackLegPair) p.push_back(lp);
+  }
+  return p;
+}
 constexpr int kSegmentFrames = 60, kSettleFrames = 40;
 constexpr double kPoseWeight = 1.0;
+
+/// "2-left arm" for a leg–human pair, "1-3" for a pair of legs.
+std::string pair_name(const std::pair<std::size_t, std::size_t>& p) {
+  return std::to_string(p.first) + "-" + (p.second >= kLArm ? kHumanNames[p.second - kLArm] : std::to_string(p.second));
+}
 
 std::vector<Coords> pair_coords(const std::vector<P3>& P, const Pairs& pairs) {
   std::vector<Coords> c;
@@ -280,7 +305,7 @@ struct TopologyRun {
 TopologyRun run_topology(Scene& scene, const topocoords::Characters<double>& cast, const std::vector<VecX>& keys) {
   const auto t0 = std::chrono::steady_clock::now();
   SceneStep s(scene, cast);
-  const Pairs lh = wrap_pairs();
+  const Pairs lh = tracked_pairs(scene, keys);
   std::vector<int> tasks;
   for (const auto& p : lh) tasks.push_back(s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0));
   topocoords::KeyframeTrackingOptions<double> options;
@@ -423,7 +448,7 @@ int main(int argc, char** argv) {
   std::size_t worst_frame = 0;
   const double max_w = max_leg_writhe(topo, &worst, &worst_frame);
   double max_keyframe_error = 0;
-  const Pairs wp = wrap_pairs();
+  const Pairs wp = tracked_pairs(scene, keys);
   for (std::size_t k = 0; k < run.last_stepped.size(); ++k) {
     const auto want = pair_coords(scene.points(keys[k + 1]), wp);
     const auto got = pair_coords(scene.points(run.last_stepped[k]), wp);
@@ -439,11 +464,11 @@ int main(int argc, char** argv) {
                 static_cast<long>(scene.nq()), active == 1 ? "both characters move (human: arms only)" : "octopus active, human constrained");
     std::printf("keyframe                                         targets (leg-path w)                       status       frames  reached w\n");
     {
-      const auto c0 = pair_coords(scene.points(keys[0]), wrap_pairs());
+      const auto c0 = pair_coords(scene.points(keys[0]), wp);
       std::string w0;
       for (std::size_t p = 0; p < c0.size(); ++p) {
         char b[64];
-        std::snprintf(b, sizeof b, "%zu-%s %+.3f  ", wrap_pairs()[p].first, kHumanNames[wrap_pairs()[p].second - kLArm], c0[p].writhe);
+        std::snprintf(b, sizeof b, "%s %+.3f  ", pair_name(wp[p]).c_str(), c0[p].writhe);
         w0 += b;
       }
       std::printf("0  rest: %s\n", w0.c_str());
@@ -492,7 +517,7 @@ int main(int argc, char** argv) {
       const auto got = pair_coords(scene.points(run.last_stepped[k]), wp);
       std::printf("  K%zu", k + 1);
       for (std::size_t p = 0; p < wp.size(); ++p)
-        std::printf("   %zu-%s %+.3f (%+.3f)", wp[p].first, kHumanNames[wp[p].second - kLArm], got[p].writhe, want[p].writhe);
+        std::printf("   %s %+.3f (%+.3f)", pair_name(wp[p]).c_str(), got[p].writhe, want[p].writhe);
       std::printf("\n");
     }
     std::printf("timing: step median %.3f ms (its QP %.3f ms), max %.3f ms; synthesis %.0f ms (%zu steps)\n", step_ms_median,
@@ -508,9 +533,9 @@ int main(int argc, char** argv) {
   if (!opt.svg_path.empty()) {
     ex::SvgOptions so;
     so.title = "octopus_human: an octopus tangles its legs with a human (Ho & Komura 2009, Fig. 2c)";
-    char sub[220];
-    std::snprintf(sub, sizeof sub, "rest -> K1 (legs 2, 6 round the arms) -> K2 (+ leg 3 round the torso, leg 4 round the "
-                  "right leg); %s. Contacts %d, max |leg-pair writhe| %.3f <= 0.5.",
+    char sub[260];
+    std::snprintf(sub, sizeof sub, "rest -> K1 (legs 1, 2 round the left arm, 6 round the right) -> K2 (+ leg 3 round the "
+                  "torso, 4 round the right leg); %s. Contacts %d, max |leg-pair writhe| %.4f <= 0.5.",
                   active == 1 ? "both characters move" : "the human is constrained", contacts, max_w);
     so.subtitle = sub;
     // front: rest, K1, the middle of the second segment, K2; from above: K1 and K2
