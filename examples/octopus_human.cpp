@@ -143,6 +143,8 @@ struct Scene {
     hp("l_hip", "l_toe_tip");
     hp("r_hip", "r_toe_tip");
   }
+  Scene(const Scene&) = delete;  // paths point at the trees
+  Scene& operator=(const Scene&) = delete;
   Eigen::Index nq() const { return paths.num_coordinates(); }
   /// q index of coordinate k of the octopus's leg i, segment s.
   Eigen::Index leg_coordinate(int i, int s, int k) const {
@@ -372,7 +374,11 @@ int main(int argc, char** argv) {
   const ex::Options opt = ex::parse_options(argc, argv, "[--frames PATH] [--svg PATH] [--quiet] [--active 0|1]",
                                             {{"--active", &active}});
   if (opt.help) return 0;
-  if (!opt.ok || active > 1) return 2;
+  if (!opt.ok) return 2;
+  if (active > 1) {
+    std::fprintf(stderr, "%s: --active takes 0 (the octopus moves) or 1 (both move)\n", argv[0]);
+    return 2;
+  }
   Scene scene;
   const VecX q_rest = rest_pose(scene);
   topocoords::Characters<double> cast(scene.nq());
