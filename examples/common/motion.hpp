@@ -277,6 +277,10 @@ struct SvgOptions {
   /// show which segment is in front). Default: front view, x right, z up, -y towards the viewer.
   Eigen::Matrix3d view = (Eigen::Matrix3d() << 1, 0, 0, 0, 0, 1, 0, -1, 0).finished();
   double panel = 200;  ///< panel width and height in user units
+  /// Optional: the colour of chain c is palette entry colours[c] (0-7 the qualitative palette,
+  /// 8 grey; missing entries: c % 8). The legend lists each colour once, with the name of its
+  /// first chain (e.g. one "chair" entry for 18 grey pipes).
+  std::vector<std::size_t> colours;
 };
 
 /// SvgOptions::view for a viewer at `elevation_deg` above the xy-plane and `azimuth_deg` from +x
@@ -295,11 +299,13 @@ inline Eigen::Matrix3d view_from(double elevation_deg, double azimuth_deg) {
 
 namespace detail_motion {
 
-/// Hue of chain c (a qualitative palette) at lightness t in [0, 1] (0: full colour, 1: white).
-inline std::string chain_colour(std::size_t c, double t) {
-  static const int pal[8][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
-                                {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194}};
-  const int* p = pal[c % 8];
+/// Palette entry k (0-7 a qualitative palette, 8 grey) at lightness t in [0, 1] (0: full
+/// colour, 1: white).
+inline std::string chain_colour(std::size_t k, double t) {
+  static const int pal[9][3] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44},  {148, 103, 189},
+                                {255, 127, 14}, {23, 190, 207}, {140, 86, 75},  {227, 119, 194},
+                                {128, 128, 128}};
+  const int* p = pal[k < 9 ? k : k % 8];
   t = std::max(0.0, std::min(1.0, t));
   char buf[8];
   auto mix = [t](int v) { return static_cast<int>(std::lround(v + (255 - v) * t)) & 0xff; };
@@ -314,6 +320,7 @@ inline std::string chain_colour(std::size_t c, double t) {
 /// ring; faint, lighter trails show the frames since the previous snapshot (time as lightness).
 /// All panels share one scale and one projection so rows compare directly.
 inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const SvgOptions& opt) {
+  const auto colour_of = [&opt](std::size_t c) { return c < opt.colours.size() ? opt.colours[c] : c % 8; };
   // The frames of each row's panels.
   std::vector<std::vector<std::size_t>> shown(rows.size());
   int K = 1;
@@ -388,7 +395,7 @@ inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const S
             const Eigen::Matrix3Xd Q = opt.view * m.chain(g, c);
             for (Eigen::Index i = 0; i + 1 < Q.cols(); ++i)
               segs.push_back({-1e300, to_x(Q(0, i)), to_y(Q(1, i)), to_x(Q(0, i + 1)),
-                              to_y(Q(1, i + 1)), detail_motion::chain_colour(c, 0.55 + 0.35 * (1 - u)),
+                              to_y(Q(1, i + 1)), detail_motion::chain_colour(colour_of(c), 0.55 + 0.35 * (1 - u)),
                               1.2});
           }
         }
@@ -403,7 +410,7 @@ inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const S
             const Eigen::Vector3d a = Q.col(i) + (Q.col(i + 1) - Q.col(i)) * h / pieces;
             const Eigen::Vector3d b = Q.col(i) + (Q.col(i + 1) - Q.col(i)) * (h + 1) / pieces;
             segs.push_back({(a(2) + b(2)) / 2, to_x(a(0)), to_y(a(1)), to_x(b(0)), to_y(b(1)),
-                            detail_motion::chain_colour(c, 0), 2.6});
+                            detail_motion::chain_colour(colour_of(c), 0), 2.6});
           }
       }
       for (std::size_t i = 0; i < n_trail; ++i)
@@ -419,7 +426,7 @@ inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const S
       for (std::size_t c = 0; c < m.chains(f); ++c) {
         const Eigen::Matrix3Xd Q = opt.view * m.chain(f, c);
         if (Q.cols() > 0)
-          doc.circle(to_x(Q(0, 0)), to_y(Q(1, 0)), 3.2, "white", detail_motion::chain_colour(c, 0));
+          doc.circle(to_x(Q(0, 0)), to_y(Q(1, 0)), 3.2, "white", detail_motion::chain_colour(colour_of(c), 0));
       }
       prev_snap = f;
     }
@@ -427,9 +434,12 @@ inline svg::Document svg_motions(const std::vector<const Motion*>& rows, const S
   // Legend.
   double lx = left;
   const double ly = H - 10;
+  std::vector<std::size_t> listed;
   for (std::size_t c = 0; c < max_chains; ++c) {
+    if (std::find(listed.begin(), listed.end(), colour_of(c)) != listed.end()) continue;
+    listed.push_back(colour_of(c));
     const std::string name = c < opt.chain_names.size() ? opt.chain_names[c] : "chain " + std::to_string(c);
-    doc.line(lx, ly - 4, lx + 18, ly - 4, detail_motion::chain_colour(c, 0), 3);
+    doc.line(lx, ly - 4, lx + 18, ly - 4, detail_motion::chain_colour(colour_of(c), 0), 3);
     doc.text(lx + 22, ly, name, 10);
     lx += 34 + 6.5 * static_cast<double>(name.size());
   }
