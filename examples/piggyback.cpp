@@ -2,7 +2,7 @@
 // back. Four keyframes are authored in topology space (make_keyframe: only writhes of named
 // pairs are given), one character at a time (topocoords::Characters, section 4.1: the other is
 // constrained), then interpolated in topology space with both characters moving
-// (track_keyframes: the full coordinates of 35 path pairs) and, for comparison, in joint space.
+// (track_keyframes: the full coordinates of 48 path pairs) and, for comparison, in joint space.
 //
 //   piggyback                     the table and the RESULT line
 //   piggyback --svg PATH          also a picture: one row per motion
@@ -15,8 +15,9 @@
 // rider's at (-0.25, 0, 1.20), both facing +x. Moving: the carrier's arms, the rider's arms and
 // legs (46 coordinates); trunks, heads, the carrier's legs and the toes are frozen. Paths: each
 // arm (shoulder -> hand tip, 0.04 m), the carrier's trunk (pelvis -> neck base) and neck / head
-// (neck base -> head top, 0.09 m), the rider's torso (pelvis -> head top, 0.09 m), each leg (hip
-// -> toe tip, 0.06 m); 35 pairs that can touch.
+// (neck base -> head top, 0.09 m), the rider's torso (pelvis -> head top, 0.09 m), the
+// carrier's legs (hip -> toe tip, 0.06 m), the rider's thighs (hip -> knee) and shins (knee ->
+// toe tip, 0.06 m); 48 pairs that can touch (piggy_pair_groups).
 //
 //   authoring   K1 .. K4 each from the one before (K1 from the rest pose) by make_keyframe: one
 //               writhe task per pair (weight 10 on the pairs the keyframe targets, 0 on the
@@ -24,14 +25,14 @@
 //               joint limits, trust region 0.05 rad, each step certified on the forward
 //               kinematics; only the keyframe's active character moves (Characters::set_active).
 //   topology    track_keyframes rest -> K1 .. K4, both characters moving, 60 steps a segment
-//               plus up to 40 settling steps; pair tracking (weight 10) of the 35 pairs with the
+//               plus up to 40 settling steps; pair tracking (weight 10) of the 48 pairs with the
 //               keyframes' own writhe matrices, a soft pose pull to the keyframe (weight 10 t^2).
 //   joint       interpolate_joints between the same keyframes, 60 frames a segment.
 //
 // Measured from the recorded frames (examples/common/motion.hpp), never from the step's report:
-// contacts = frame pairs whose swept motion cannot be certified to keep two capsules apart (35
+// contacts = frame pairs whose swept motion cannot be certified to keep two capsules apart (48
 // pairs); min_distance = the certified minimum clearance of the topology motion; max_keyframe_error
-// = the largest |w - w_k| over the 35 pairs at each keyframe's last stepped frame (before the
+// = the largest |w - w_k| over the 48 pairs at each keyframe's last stepped frame (before the
 // segment's snap), bar 0.05 (density and centre errors printed for pairs with |w_k| >= 0.1);
 // hold_writhe_min = the smallest |w| of the hold pairs (piggy_holds) over the frames where they
 // hold; synthesis_ms = the topology motion's computation (all steps), median of 5 runs.
@@ -69,20 +70,6 @@ std::vector<Coords> pair_coords(const std::vector<Eigen::Matrix3Xd>& P, const Pa
   std::vector<Coords> c;
   for (const auto& p : pairs) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
   return c;
-}
-
-/// The groups of piggy_pairs() (index ranges) for the contact table.
-struct Group {
-  const char* name;
-  std::size_t first, last;  // [first, last)
-};
-const std::vector<Group> kGroups = {{"carrier's own", 0, 7},          {"rider's own", 7, 13},
-                                    {"carrier arm - rider leg", 13, 17}, {"rider arm - carrier trunk/neck", 17, 21},
-                                    {"arm - arm", 21, 25},            {"torsos, rider legs - carrier", 25, 35}};
-
-int group_contacts(const ex::Motion& m, const Pairs& pairs, const std::vector<double>& radii, const Group& g) {
-  const Pairs sub(pairs.begin() + static_cast<std::ptrdiff_t>(g.first), pairs.begin() + static_cast<std::ptrdiff_t>(g.last));
-  return m.count_contacts(sub, radii);
 }
 
 /// The smallest |w| of each hold over the frames [key[from - 1], key[to - 1]] of m (key: the
@@ -192,7 +179,7 @@ int main(int argc, char** argv) {
 
   if (!opt.quiet) {
     std::printf("piggyback: Fig. 13c of Ho & Komura 2009 (two humanoids, 84 coordinates, 46 moving; the rider's "
-                "pelvis fixed 0.25 m behind and 0.25 m above the carrier's; 11 paths, 35 pairs)\n\n");
+                "pelvis fixed 0.25 m behind and 0.25 m above the carrier's; 13 paths, 48 pairs)\n\n");
     std::printf("keyframe                                       moved    target w                          "
                 "authored: status  frames  reached w\n");
     for (std::size_t k = 0; k < specs.size(); ++k) {
@@ -220,10 +207,10 @@ int main(int argc, char** argv) {
                     (got[k][p].center - want[k][p].center).cwiseAbs().maxCoeff());
       }
     std::printf("\ncontacts (swept, frame pairs)     pairs   joint space   topology space\n");
-    for (const Group& g : kGroups)
-      std::printf("  %-30s %6zu   %11d   %14d\n", g.name, g.last - g.first, group_contacts(joint, pairs, radii, g),
-                  group_contacts(topo, pairs, radii, g));
-    std::printf("  %-30s %6zu   %11d   %14d\n", "all", pairs.size(), joint_contacts, contacts);
+    for (const auto& g : ex::piggy_pair_groups())
+      std::printf("  %-33s %3zu   %11d   %14d\n", g.first.c_str(), g.second.size(), joint.count_contacts(g.second, radii),
+                  topo.count_contacts(g.second, radii));
+    std::printf("  %-33s %3zu   %11d   %14d\n", "all", pairs.size(), joint_contacts, contacts);
     std::printf("  min clearance (swept)                   %+.4f m      %+.4f m\n", joint_min, min_distance);
     std::printf("  frames                                  %6zu          %6zu   (%d steps not Solved, %d backtracks)\n",
                 joint.frames(), topo.frames(), run.not_solved, run.backtracks);
@@ -255,7 +242,7 @@ int main(int argc, char** argv) {
     so.title = "Piggyback: two characters authored one at a time in topology space (Ho & Komura 2009, Fig. 13c)";
     char sub[240];
     std::snprintf(sub, sizeof sub, "rest -> rider's arms round the neck -> carrier's arms round the thighs -> rider's "
-                  "right arm to the chest -> carrier hooks further. Joint space: %d contacts; topology space: %d.",
+                  "right arm to the chest -> carrier's hands to the knees. Joint space: %d contacts; topology space: %d.",
                   joint_contacts, contacts);
     so.subtitle = sub;
     auto key_frames = [](const std::vector<std::size_t>& ends) {
@@ -273,10 +260,10 @@ int main(int argc, char** argv) {
                      "topology-space interpolation (eq. 9 steps, both characters moving)"};
     // one colour per body part of each character (the legend names each colour once)
     so.chain_names = {"carrier arms", "", "carrier trunk, neck", "", "carrier legs", "", "rider arms", "",
-                      "rider torso", "rider legs", ""};
-    so.colours = {0, 0, 5, 5, 8, 8, 1, 1, 4, 3, 3};
-    so.view = ex::view_from(15, -55);  // from the front right, a little above
-    so.panel = 170;
+                      "rider torso", "rider legs", "", "", ""};
+    so.colours = {0, 0, 5, 5, 8, 8, 1, 1, 4, 3, 3, 3, 3};
+    so.view = ex::view_from(20, -75);  // from the right side and a little in front, above
+    so.panel = 190;
     if (!ex::svg_motions({&joint, &topo}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;

@@ -46,17 +46,19 @@ constexpr Eigen::Index kRiderFirst = 42;
 
 /// The chains of the scene (path k = chain k of every step and of the recorded motions).
 enum PiggyChain : std::size_t {
-  kCarrierLeftArm,   ///< shoulder -> hand tip (0.04 m)
-  kCarrierRightArm,  ///< shoulder -> hand tip (0.04 m)
+  kCarrierLeftArm,   ///< shoulder -> elbow -> wrist -> hand tip (0.04 m)
+  kCarrierRightArm,
   kCarrierTrunk,     ///< pelvis -> spine -> chest -> neck base (0.09 m)
   kCarrierHead,      ///< neck base -> head -> head top (0.09 m)
-  kCarrierLeftLeg,   ///< hip -> knee -> ankle -> toe -> toe tip (0.06 m; frozen)
+  kCarrierLeftLeg,   ///< hip -> knee -> ankle -> toe -> toe tip (0.06 m; frozen: it stands)
   kCarrierRightLeg,
-  kRiderLeftArm,
+  kRiderLeftArm,     ///< as the carrier's
   kRiderRightArm,
-  kRiderTorso,  ///< pelvis -> head top (0.09 m)
-  kRiderLeftLeg,
-  kRiderRightLeg,
+  kRiderTorso,       ///< pelvis -> head top (0.09 m)
+  kRiderLeftThigh,   ///< hip -> knee (0.06 m)
+  kRiderRightThigh,
+  kRiderLeftShin,    ///< knee -> ankle -> toe -> toe tip (0.06 m)
+  kRiderRightShin,
   kPiggyChains
 };
 
@@ -64,51 +66,62 @@ using PiggyPairs = std::vector<std::pair<std::size_t, std::size_t>>;
 
 inline std::vector<std::string> piggy_chain_names() {
   return {"carrier L arm", "carrier R arm", "carrier trunk", "carrier neck/head", "carrier L leg",
-          "carrier R leg", "rider L arm",   "rider R arm",   "rider torso",       "rider L leg",
-          "rider R leg"};
+          "carrier R leg", "rider L arm", "rider R arm", "rider torso", "rider L thigh",
+          "rider R thigh", "rider L shin", "rider R shin"};
 }
 
 inline std::vector<double> piggy_radii() {
   const double a = kPiggyArmRadius, t = kPiggyTorsoRadius, l = kPiggyLegRadius;
-  return {a, a, t, t, l, l, a, a, t, l, l};
+  return {a, a, t, t, l, l, a, a, t, l, l, l, l};
 }
 
-/// The hold pairs: the carrier's arms round the rider's thighs (same side), the rider's arms
-/// round the carrier's neck (head path) and chest (trunk path).
-inline PiggyPairs piggy_leg_holds() { return {{kCarrierLeftArm, kRiderLeftLeg}, {kCarrierRightArm, kRiderRightLeg}}; }
-inline PiggyPairs piggy_neck_holds() { return {{kRiderLeftArm, kCarrierHead}, {kRiderRightArm, kCarrierHead}}; }
-inline PiggyPairs piggy_chest_holds() { return {{kRiderLeftArm, kCarrierTrunk}, {kRiderRightArm, kCarrierTrunk}}; }
-
-/// Every pair that can touch (35): the contact pairs of the measurements, the guarded and tracked
-/// pairs of the steps. Left out: pairs of one body that meet at a joint (trunk-head, leg-trunk,
-/// the two legs of the carrier) and pairs of frozen chains only.
-inline PiggyPairs piggy_pairs() {
+/// The pairs that can touch, in groups (48 in all): the contact pairs of the measurements, the
+/// guarded and tracked pairs of the steps. Left out: pairs of one body that meet at a joint
+/// (trunk-head, leg-trunk, thigh-shin, the carrier's two legs) and pairs of frozen chains only.
+inline std::vector<std::pair<std::string, PiggyPairs>> piggy_pair_groups() {
+  using P = PiggyPairs;
   return {
-      // the carrier's own: arms with each other, the trunk, the head, its own legs
-      {kCarrierLeftArm, kCarrierRightArm}, {kCarrierLeftArm, kCarrierTrunk}, {kCarrierRightArm, kCarrierTrunk},
-      {kCarrierLeftArm, kCarrierHead}, {kCarrierRightArm, kCarrierHead},
-      {kCarrierLeftArm, kCarrierLeftLeg}, {kCarrierRightArm, kCarrierRightLeg},
-      // the rider's own
-      {kRiderLeftArm, kRiderRightArm}, {kRiderLeftArm, kRiderTorso}, {kRiderRightArm, kRiderTorso},
-      {kRiderLeftArm, kRiderLeftLeg}, {kRiderRightArm, kRiderRightLeg}, {kRiderLeftLeg, kRiderRightLeg},
-      // carrier arms - rider legs (the leg holds and the crossed ones)
-      {kCarrierLeftArm, kRiderLeftLeg}, {kCarrierRightArm, kRiderRightLeg},
-      {kCarrierLeftArm, kRiderRightLeg}, {kCarrierRightArm, kRiderLeftLeg},
-      // rider arms - carrier trunk and head (the neck and chest holds)
-      {kRiderLeftArm, kCarrierHead}, {kRiderRightArm, kCarrierHead},
-      {kRiderLeftArm, kCarrierTrunk}, {kRiderRightArm, kCarrierTrunk},
-      // arms with arms
-      {kCarrierLeftArm, kRiderLeftArm}, {kCarrierLeftArm, kRiderRightArm},
-      {kCarrierRightArm, kRiderLeftArm}, {kCarrierRightArm, kRiderRightArm},
-      // the carrier's arms and the rider's torso; the two torsos
-      {kCarrierLeftArm, kRiderTorso}, {kCarrierRightArm, kRiderTorso},
-      {kCarrierTrunk, kRiderTorso}, {kCarrierHead, kRiderTorso},
-      // the rider's legs with the carrier's trunk and legs
-      {kCarrierTrunk, kRiderLeftLeg}, {kCarrierTrunk, kRiderRightLeg},
-      {kCarrierLeftLeg, kRiderLeftLeg}, {kCarrierRightLeg, kRiderRightLeg},
-      {kCarrierLeftLeg, kRiderRightLeg}, {kCarrierRightLeg, kRiderLeftLeg},
+      {"carrier's own",
+       P{{kCarrierLeftArm, kCarrierRightArm}, {kCarrierLeftArm, kCarrierTrunk}, {kCarrierRightArm, kCarrierTrunk},
+         {kCarrierLeftArm, kCarrierHead}, {kCarrierRightArm, kCarrierHead},
+         {kCarrierLeftArm, kCarrierLeftLeg}, {kCarrierRightArm, kCarrierRightLeg}}},
+      {"rider's own",
+       P{{kRiderLeftArm, kRiderRightArm}, {kRiderLeftArm, kRiderTorso}, {kRiderRightArm, kRiderTorso},
+         {kRiderLeftArm, kRiderLeftThigh}, {kRiderRightArm, kRiderRightThigh},
+         {kRiderLeftArm, kRiderLeftShin}, {kRiderRightArm, kRiderRightShin},
+         {kRiderLeftThigh, kRiderRightThigh}, {kRiderLeftShin, kRiderRightShin}}},
+      {"carrier arm - rider leg",
+       P{{kCarrierLeftArm, kRiderLeftThigh}, {kCarrierRightArm, kRiderRightThigh},
+         {kCarrierLeftArm, kRiderRightThigh}, {kCarrierRightArm, kRiderLeftThigh},
+         {kCarrierLeftArm, kRiderLeftShin}, {kCarrierRightArm, kRiderRightShin},
+         {kCarrierLeftArm, kRiderRightShin}, {kCarrierRightArm, kRiderLeftShin}}},
+      {"rider arm - carrier trunk/neck",
+       P{{kRiderLeftArm, kCarrierHead}, {kRiderRightArm, kCarrierHead},
+         {kRiderLeftArm, kCarrierTrunk}, {kRiderRightArm, kCarrierTrunk}}},
+      {"arm - arm",
+       P{{kCarrierLeftArm, kRiderLeftArm}, {kCarrierLeftArm, kRiderRightArm},
+         {kCarrierRightArm, kRiderLeftArm}, {kCarrierRightArm, kRiderRightArm}}},
+      {"torsos, rider legs - carrier body",
+       P{{kCarrierLeftArm, kRiderTorso}, {kCarrierRightArm, kRiderTorso},
+         {kCarrierTrunk, kRiderTorso}, {kCarrierHead, kRiderTorso},
+         {kCarrierTrunk, kRiderLeftThigh}, {kCarrierTrunk, kRiderRightThigh},
+         {kCarrierTrunk, kRiderLeftShin}, {kCarrierTrunk, kRiderRightShin},
+         {kCarrierLeftLeg, kRiderLeftThigh}, {kCarrierRightLeg, kRiderRightThigh},
+         {kCarrierLeftLeg, kRiderRightThigh}, {kCarrierRightLeg, kRiderLeftThigh},
+         {kCarrierLeftLeg, kRiderLeftShin}, {kCarrierRightLeg, kRiderRightShin},
+         {kCarrierLeftLeg, kRiderRightShin}, {kCarrierRightLeg, kRiderLeftShin}}},
   };
 }
+
+/// Every pair of piggy_pair_groups, in order.
+inline PiggyPairs piggy_pairs() {
+  PiggyPairs all;
+  for (const auto& g : piggy_pair_groups()) all.insert(all.end(), g.second.begin(), g.second.end());
+  return all;
+}
+
+/// Where the rider's pelvis is fixed (the carrier's is at (0, 0, 0.95)).
+inline Eigen::Vector3d rider_pelvis() { return Eigen::Vector3d(-0.25, 0, 1.20); }
 
 /// The two characters, their paths and their limits.
 struct PiggyScene {
@@ -118,7 +131,7 @@ struct PiggyScene {
 
   PiggyScene() {
     topocoords::add_humanoid<double>(rider, topocoords::kRootLink, Eigen::Matrix3d::Identity(),
-                                     Eigen::Vector3d(-0.25, 0, 1.20));
+                                     rider_pelvis());
     const int mc = paths.add_model(carrier, 0), mr = paths.add_model(rider, kRiderFirst);
     const auto add = [this](int m, const topocoords::KinematicTree<double>& t, const char* a, const char* b) {
       path.push_back(paths.add_path(m, topocoords::point_path(t, t.find_link(a), t.find_link(b))));
@@ -132,8 +145,10 @@ struct PiggyScene {
     add(mr, rider, "l_shoulder", "l_hand_tip");
     add(mr, rider, "r_shoulder", "r_hand_tip");
     add(mr, rider, "pelvis", "head_top");
-    add(mr, rider, "l_hip", "l_toe_tip");
-    add(mr, rider, "r_hip", "r_toe_tip");
+    add(mr, rider, "l_hip", "l_knee");
+    add(mr, rider, "r_hip", "r_knee");
+    add(mr, rider, "l_knee", "l_toe_tip");
+    add(mr, rider, "r_knee", "r_toe_tip");
   }
   PiggyScene(const PiggyScene&) = delete;  // the Paths point at the trees
   PiggyScene& operator=(const PiggyScene&) = delete;
@@ -176,22 +191,23 @@ struct PiggyScene {
     }
     return m;
   }
-  /// The rest pose: the carrier stands, its arms held out to the sides and a little forward,
-  /// elbows bent; the rider sits high on its back, thighs forward and spread round the
-  /// carrier's waist, knees bent (shins hanging), arms out to the sides ready to hug.
+  /// The rest pose: the carrier stands, its arms down and forward, elbows bent (hands in front
+  /// of the chest); the rider sits high on its back, thighs forward and spread round the
+  /// carrier's waist, knees bent (shins hanging), arms open to the sides and forward, elbows
+  /// bent, ready to hug.
   Eigen::VectorXd rest_pose() const {
     Eigen::VectorXd q = Eigen::VectorXd::Zero(nq());
     for (const char* s : {"l_", "r_"}) {
       const std::string side(s);
-      q(coordinate(false, side + "shoulder", 0)) = -0.75;  // arms out, below horizontal
-      q(coordinate(false, side + "shoulder", 2)) = -0.35;  // a little forward
-      q(coordinate(false, side + "elbow", 0)) = 0.5;
-      q(coordinate(true, side + "shoulder", 0)) = -0.35;
-      q(coordinate(true, side + "shoulder", 2)) = -0.25;
-      q(coordinate(true, side + "elbow", 0)) = 0.3;
-      q(coordinate(true, side + "hip", 0)) = -1.3;   // thighs forward
-      q(coordinate(true, side + "hip", 2)) = 0.35;   // and spread
-      q(coordinate(true, side + "knee", 0)) = 1.3;   // shins hanging
+      q(coordinate(false, side + "shoulder", 0)) = -1.2;  // arms down
+      q(coordinate(false, side + "shoulder", 2)) = -0.5;  // and forward
+      q(coordinate(false, side + "elbow", 0)) = 1.9;
+      q(coordinate(true, side + "shoulder", 0)) = -0.6;
+      q(coordinate(true, side + "shoulder", 2)) = -0.6;
+      q(coordinate(true, side + "elbow", 0)) = 1.5;
+      q(coordinate(true, side + "hip", 0)) = -1.3;  // thighs forward
+      q(coordinate(true, side + "hip", 2)) = 0.35;  // and spread
+      q(coordinate(true, side + "knee", 0)) = 1.3;  // shins hanging
     }
     return q;
   }
@@ -254,18 +270,19 @@ struct PiggyKeySpec {
 /// K1: the rider's arms round the carrier's neck (the rider moves); K2: the carrier's arms round
 /// the rider's thighs (the carrier moves); K3: the rider's right arm slides down round the
 /// carrier's chest, its left arm stays round the neck and the legs keep the carrier's hold (the
-/// rider moves); K4: the carrier's hands hook further round the thighs (the carrier moves).
+/// rider moves); K4: the carrier's arms wrap further round the thighs, its hands under them near the
+/// knees (the carrier moves).
 inline std::vector<PiggyKeySpec> piggy_key_specs() {
   return {
       {"rider's arms round the carrier's neck", 1,
-       {{{kRiderLeftArm, kCarrierHead}, -0.20}, {{kRiderRightArm, kCarrierHead}, 0.20}}},
+       {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierHead}, 0.35}}},
       {"carrier's arms round the rider's thighs", 0,
-       {{{kCarrierLeftArm, kRiderLeftLeg}, -0.20}, {{kCarrierRightArm, kRiderRightLeg}, 0.20}}},
+       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.30}, {{kCarrierRightArm, kRiderRightThigh}, 0.30}}},
       {"rider's right arm down round the chest", 1,
-       {{{kRiderLeftArm, kCarrierHead}, -0.20}, {{kRiderRightArm, kCarrierTrunk}, 0.20},
-        {{kCarrierLeftArm, kRiderLeftLeg}, -0.20}, {{kCarrierRightArm, kRiderRightLeg}, 0.20}}},
-      {"carrier's hands hook further round", 0,
-       {{{kCarrierLeftArm, kRiderLeftLeg}, -0.30}, {{kCarrierRightArm, kRiderRightLeg}, 0.30}}},
+       {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierTrunk}, 0.20},
+        {{kCarrierLeftArm, kRiderLeftThigh}, -0.30}, {{kCarrierRightArm, kRiderRightThigh}, 0.30}}},
+      {"carrier's hands further round, to the knees", 0,
+       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.40}, {{kCarrierRightArm, kRiderRightThigh}, 0.40}}},
   };
 }
 
@@ -279,7 +296,7 @@ struct PiggyHold {
 /// The carrier's arms hold the thighs from K2 on; the rider's left arm holds the neck from K1
 /// on, its right arm the neck from K1 to K2 and the chest from K3 on.
 inline std::vector<PiggyHold> piggy_holds() {
-  return {{{kCarrierLeftArm, kRiderLeftLeg}, 2, 4}, {{kCarrierRightArm, kRiderRightLeg}, 2, 4},
+  return {{{kCarrierLeftArm, kRiderLeftThigh}, 2, 4}, {{kCarrierRightArm, kRiderRightThigh}, 2, 4},
           {{kRiderLeftArm, kCarrierHead}, 1, 4},    {{kRiderRightArm, kCarrierHead}, 1, 2},
           {{kRiderRightArm, kCarrierTrunk}, 3, 4}};
 }
@@ -293,7 +310,8 @@ struct PiggyKeys {
   int reached = 0;
 };
 
-inline PiggyKeys piggy_keyframes(PiggyScene& scene) {
+inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySpec>& specs = piggy_key_specs(),
+                                 const Eigen::VectorXd& q_rest_in = Eigen::VectorXd()) {
   topocoords::Characters<double> cast = piggy_cast();
   PiggyStep s(scene, cast);
   const PiggyPairs pairs = piggy_pairs();
@@ -302,7 +320,7 @@ inline PiggyKeys piggy_keyframes(PiggyScene& scene) {
     task.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 0.0));
     s.step.set_writhe_target(task.back(), 0.0);  // every writhe task needs a target to solve
   }
-  const Eigen::VectorXd q_rest = scene.rest_pose();
+  const Eigen::VectorXd q_rest = q_rest_in.size() == scene.nq() ? q_rest_in : scene.rest_pose();
   const int rest_task = s.step.add_kinematic_rows(scene.nq(), topocoords::KinematicMode::Soft, 0.005);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(scene.nq(), scene.nq());
   auto load = [&](const Eigen::VectorXd& q) {
@@ -312,7 +330,7 @@ inline PiggyKeys piggy_keyframes(PiggyScene& scene) {
   auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) { s.trial_points(q, P); };
   PiggyKeys keys;
   keys.q.push_back(q_rest);
-  for (const PiggyKeySpec& spec : piggy_key_specs()) {
+  for (const PiggyKeySpec& spec : specs) {
     cast.set_active(spec.active);
     s.set_cast(cast);
     for (int t : task) s.step.set_weight(t, 0.0);
