@@ -108,10 +108,7 @@ std::string contact_runs(const ex::Motion& m, const Pairs& pairs, const std::vec
 }
 
 ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title) {
-  Pairs shown;
-  for (const ex::PiggyHold& h : ex::piggy_holds())
-    if (std::find(shown.begin(), shown.end(), h.pair) == shown.end()) shown.push_back(h.pair);
-  ex::SidecarInfo s = ex::sidecar_for(m, title, ex::piggy_chain_names(), shown,
+  ex::SidecarInfo s = ex::sidecar_for(m, title, ex::piggy_chain_names(), ex::piggy_hold_pairs(),
                                       std::vector<bool>(ex::kPiggyChains, false));
   s.radii = ex::piggy_radii();
   return s;

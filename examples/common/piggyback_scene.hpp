@@ -4,20 +4,30 @@
 // limits, the coordinates that move, the authored keyframes and the topology-space synthesis.
 // Never part of the library.
 //
-//   PiggyScene scene;                       // two humanoids in one q (84) and their 11 paths
-//   const PiggyKeys keys = piggy_keyframes(scene);        // rest + K1 .. K4 (84 each)
-//   const PiggyTopology run = piggy_topology(scene, keys.q);  // the topology-space motion
+//   PiggyScene scene;                  // two humanoids in one q (84) and their 13 paths
+//   scene.points(q)                    // the 13 chains at q (PiggyChain order)
+//   scene.lower_limits(), upper_limits()   // joint limits (84 each)
+//   scene.moving_coordinates()         // the 46 coordinates that move; the others stay at 0
+//   piggy_radii(), piggy_pairs()       // capsule radius per chain; the 48 contact pairs
+//   piggy_pair_groups()                // the same pairs in named groups
+//   piggy_holds(), piggy_hold_pairs()  // the hold pairs and the keyframes between which they hold
+//   piggy_keyframes(scene).q           // rest + K1 .. K4 (84 each), authored by make_keyframe
+//   piggy_topology(scene, keys)        // the topology-space motion (Motion, per-frame segment)
 //
 // q[0, 42) is the carrier (make_humanoid: pelvis fixed at (0, 0, 0.95), facing +x), q[42, 84)
 // the rider (add_humanoid, pelvis fixed at (-0.25, 0, 1.20): 0.25 m behind and 0.25 m above the
 // carrier's, facing +x). Which coordinates move (piggy_step_limits): the carrier's arms
 // (clavicle, shoulder, elbow, wrist: 8 a side), the rider's arms (8 a side) and legs (hip, knee,
-// ankle: 6 a side); both trunks and heads, the carrier's legs and both toes are frozen.
+// ankle: 6 a side); both trunks and heads, the carrier's legs and both toes are frozen (the
+// carrier stands). Who moves in a step is topocoords::Characters (piggy_cast: 0 = carrier,
+// 1 = rider): authoring moves one character at a time (section 4.1: the other is constrained),
+// the topology-space interpolation moves both.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
@@ -191,6 +201,14 @@ struct PiggyScene {
     }
     return m;
   }
+  /// The indices of the coordinates that may move (46), ascending.
+  std::vector<Eigen::Index> moving_coordinates() const {
+    std::vector<Eigen::Index> idx;
+    const std::vector<bool> m = movable();
+    for (Eigen::Index i = 0; i < nq(); ++i)
+      if (m[static_cast<std::size_t>(i)]) idx.push_back(i);
+    return idx;
+  }
   /// The rest pose: the carrier stands, its arms down and forward, elbows bent (hands in front
   /// of the chest); the rider sits high on its back, thighs forward and spread round the
   /// carrier's waist, knees bent (shins hanging), arms open to the sides and forward, elbows
@@ -301,6 +319,14 @@ inline std::vector<PiggyHold> piggy_holds() {
           {{kRiderRightArm, kCarrierTrunk}, 3, 4}};
 }
 
+/// The hold pairs, each once (the pairs whose writhe a planner comparison follows).
+inline PiggyPairs piggy_hold_pairs() {
+  PiggyPairs p;
+  for (const PiggyHold& h : piggy_holds())
+    if (std::find(p.begin(), p.end(), h.pair) == p.end()) p.push_back(h.pair);
+  return p;
+}
+
 /// The keyframes: q[0] the rest pose, q[k] keyframe k (84 each), authored by make_keyframe with
 /// the writhe targets of piggy_key_specs, each from the one before, with only the spec's active
 /// character moving (Characters::set_active, section 4.1).
@@ -357,6 +383,7 @@ struct PiggyTopology {
   Motion motion;
   std::vector<Eigen::VectorXd> last_stepped;
   std::vector<std::size_t> last_stepped_frame, key_frame;  // per segment: last step, snap
+  std::vector<int> segment;  // per frame f: the segment of the motion from f - 1 to f (frame 0: 0)
   std::vector<topocoords::SegmentResult<double>> segments;
   int not_solved = 0, backtracks = 0;
 };
@@ -394,6 +421,7 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
   auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) { s.trial_points(q, P); };
   PiggyTopology run;
   run.motion.add_frame(scene.points(keys[0]));
+  run.segment.push_back(0);
   run.last_stepped.resize(keys.size() - 1);
   run.last_stepped_frame.resize(keys.size() - 1);
   int segment_seen = 0;
@@ -401,11 +429,13 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
     if (segment != segment_seen) {  // the previous segment ended with its snap
       run.key_frame.push_back(run.motion.frames());
       run.motion.add_frame(scene.points(keys[static_cast<std::size_t>(segment)]));
+      run.segment.push_back(segment_seen);
       segment_seen = segment;
     }
     run.last_stepped[static_cast<std::size_t>(segment)] = q;
     run.last_stepped_frame[static_cast<std::size_t>(segment)] = run.motion.frames();
     run.motion.add_frame(scene.points(q));
+    run.segment.push_back(segment);
     const auto& r = s.step.report();
     if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
     run.backtracks += r.backtracks;
@@ -413,6 +443,7 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
   run.segments = topocoords::track_keyframes(s.step, tasks, keys, coordinates, load, options, record, points_at);
   run.key_frame.push_back(run.motion.frames());
   run.motion.add_frame(scene.points(keys.back()));  // the last snap
+  run.segment.push_back(segment_seen);
   return run;
 }
 
