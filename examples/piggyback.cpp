@@ -213,6 +213,12 @@ int main(int argc, char** argv) {
                 joint.frames(), topo.frames(), run.not_solved, run.backtracks);
     std::printf("  joint space: contacts between frames %s (keyframes at 60, 120, 180, 240)\n",
                 contact_runs(joint, pairs, radii).c_str());
+    for (const auto& p : pairs) {
+      const int n = joint.count_contacts(p.first, p.second, radii[p.first] + radii[p.second]);
+      if (n > 0)
+        std::printf("    %-17s / %-17s %3d  frames %s\n", names[p.first].c_str(), names[p.second].c_str(), n,
+                    contact_runs(joint, {p}, radii).c_str());
+    }
     std::printf("\nholds: smallest |w| over the frames where they hold   joint space   topology space\n");
     const std::vector<ex::PiggyHold> hl = ex::piggy_holds();
     for (std::size_t h = 0; h < hl.size(); ++h)
