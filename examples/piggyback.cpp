@@ -267,6 +267,7 @@ int main(int argc, char** argv) {
     so.colours = {0, 0, 5, 5, 8, 8, 1, 1, 4, 3, 3, 3, 3};
     so.view = ex::view_from(20, -75);  // from the right side and a little in front, above
     so.panel = 190;
+    so.trail = 2;  // 13 chains, 18 panels: fewer trails keep the picture light
     if (!ex::svg_motions({&joint, &topo}, so).write(opt.svg_path)) {
       std::fprintf(stderr, "cannot write %s\n", opt.svg_path.c_str());
       return 1;
