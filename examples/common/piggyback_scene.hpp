@@ -336,8 +336,11 @@ struct PiggyKeys {
   int reached = 0;
 };
 
+/// one_at_a_time = false: both characters move while every keyframe is authored (the setting
+/// section 4.1 switches; the example's default is one at a time). q_rest_in: the rest pose
+/// (empty: scene.rest_pose()).
 inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySpec>& specs = piggy_key_specs(),
-                                 const Eigen::VectorXd& q_rest_in = Eigen::VectorXd()) {
+                                 const Eigen::VectorXd& q_rest_in = Eigen::VectorXd(), bool one_at_a_time = true) {
   topocoords::Characters<double> cast = piggy_cast();
   PiggyStep s(scene, cast);
   const PiggyPairs pairs = piggy_pairs();
@@ -358,6 +361,7 @@ inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySp
   keys.q.push_back(q_rest);
   for (const PiggyKeySpec& spec : specs) {
     cast.set_active(spec.active);
+    if (!one_at_a_time) cast.set_moving(1 - spec.active, true);
     s.set_cast(cast);
     for (int t : task) s.step.set_weight(t, 0.0);
     std::vector<topocoords::KeyframeTarget<double>> targets;
