@@ -35,7 +35,8 @@
 // = the largest |w - w_k| over the 48 pairs at each keyframe's last stepped frame (before the
 // segment's snap), bar 0.05 (density and centre errors printed for pairs with |w_k| >= 0.1);
 // hold_writhe_min = the smallest |w| of the hold pairs (piggy_holds) over the frames where they
-// hold; synthesis_ms = the topology motion's computation (all steps), median of 5 runs.
+// hold (the carrier's arms - the rider's thighs K2 .. K4, the rider's left arm - the carrier's
+// neck K1 .. K4, its right arm - the neck K1 .. K2 and - the chest K3 .. K4); synthesis_ms = the topology motion's computation (all steps), median of 5 runs.
 //
 // Last line: RESULT piggyback keyframes=4 reached=.. max_keyframe_error=.. hold_writhe_min=..
 //            contacts=.. min_distance=.. synthesis_ms=.. joint_contacts=.. joint_hold_writhe_min=..
@@ -127,7 +128,9 @@ int main(int argc, char** argv) {
   const std::vector<ex::PiggyKeySpec> specs = ex::piggy_key_specs();
 
   // ---- authoring: four keyframes, one character at a time ----
+  const auto t_author = std::chrono::steady_clock::now();
   const ex::PiggyKeys keys = ex::piggy_keyframes(scene);
+  const double authoring_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_author).count();
 
   // ---- joint-space motion ----
   ex::Motion joint;
@@ -228,9 +231,9 @@ int main(int argc, char** argv) {
       std::printf("  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n", k + 1,
                   run.segments[k].frames, run.segments[k].settle_frames, run.segments[k].max_pose_gap);
     std::printf("keyframe errors (bar: writhe 0.05): writhe %.4f (K%zu %s / %s), density %.4f rad, centre %.3f "
-                "segments; synthesis %.1f ms (median of 5)\n", max_keyframe_error, worst_key + 1,
-                names[pairs[worst_pair].first].c_str(), names[pairs[worst_pair].second].c_str(), max_density_error,
-                max_center_error, synthesis_ms);
+                "segments; synthesis %.1f ms (median of 5); authoring the four keyframes %.1f ms (one run)\n",
+                max_keyframe_error, worst_key + 1, names[pairs[worst_pair].first].c_str(),
+                names[pairs[worst_pair].second].c_str(), max_density_error, max_center_error, synthesis_ms, authoring_ms);
   }
   if (!opt.frames_path.empty()) {
     const std::string jp = ex::frames_path_with_suffix(opt.frames_path, "_joint");
@@ -245,7 +248,7 @@ int main(int argc, char** argv) {
     so.title = "Piggyback: two characters authored one at a time in topology space (Ho & Komura 2009, Fig. 13c)";
     char sub[240];
     std::snprintf(sub, sizeof sub, "rest -> rider's arms round the neck -> carrier's arms round the thighs -> rider's "
-                  "right arm to the chest -> carrier's hands to the knees. Joint space: %d contacts; topology space: %d.",
+                  "right arm to the chest -> carrier's hands under the knees. Joint space: %d contacts; topology space: %d.",
                   joint_contacts, contacts);
     so.subtitle = sub;
     auto key_frames = [](const std::vector<std::size_t>& ends) {

@@ -288,19 +288,19 @@ struct PiggyKeySpec {
 /// K1: the rider's arms round the carrier's neck (the rider moves); K2: the carrier's arms round
 /// the rider's thighs (the carrier moves); K3: the rider's right arm slides down round the
 /// carrier's chest, its left arm stays round the neck and the legs keep the carrier's hold (the
-/// rider moves); K4: the carrier's arms wrap further round the thighs, its hands under them near the
-/// knees (the carrier moves).
+/// rider moves); K4: the carrier's arms wrap further round the thighs, its hands under them by the knees
+/// (the carrier moves).
 inline std::vector<PiggyKeySpec> piggy_key_specs() {
   return {
       {"rider's arms round the carrier's neck", 1,
        {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierHead}, 0.35}}},
       {"carrier's arms round the rider's thighs", 0,
-       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.30}, {{kCarrierRightArm, kRiderRightThigh}, 0.30}}},
+       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.35}, {{kCarrierRightArm, kRiderRightThigh}, 0.35}}},
       {"rider's right arm down round the chest", 1,
        {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierTrunk}, 0.20},
-        {{kCarrierLeftArm, kRiderLeftThigh}, -0.30}, {{kCarrierRightArm, kRiderRightThigh}, 0.30}}},
-      {"carrier's hands further round, to the knees", 0,
-       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.40}, {{kCarrierRightArm, kRiderRightThigh}, 0.40}}},
+        {{kCarrierLeftArm, kRiderLeftThigh}, -0.35}, {{kCarrierRightArm, kRiderRightThigh}, 0.35}}},
+      {"carrier's hands under the knees", 0,
+       {{{kCarrierLeftArm, kRiderLeftThigh}, -0.50}, {{kCarrierRightArm, kRiderRightThigh}, 0.50}}},
   };
 }
 
