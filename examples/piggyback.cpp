@@ -277,7 +277,10 @@ int main(int argc, char** argv) {
     }
     if (!opt.quiet) std::printf("wrote %s\n", opt.svg_path.c_str());
   }
-  const bool ok = keys.reached == 4 && contacts == 0 && joint_contacts > 0 && max_keyframe_error <= 0.05;
+  // the claims: every keyframe reached and met, no contact, every hold wrapped where it holds
+  // (|w| >= 0.1), and the joint-space comparison not contact-free
+  const bool ok = keys.reached == 4 && contacts == 0 && joint_contacts > 0 && max_keyframe_error <= 0.05 &&
+                  hold_writhe_min >= kHeld;
   std::printf("RESULT piggyback keyframes=4 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f contacts=%d "
               "min_distance=%.4f synthesis_ms=%.1f joint_contacts=%d joint_hold_writhe_min=%.3f\n",
               keys.reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms, joint_contacts,
