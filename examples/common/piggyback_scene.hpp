@@ -288,8 +288,8 @@ struct PiggyKeySpec {
 /// K1: the rider's arms round the carrier's neck (the rider moves); K2: the carrier's arms round
 /// the rider's thighs (the carrier moves); K3: the rider's right arm slides down round the
 /// carrier's chest, its left arm stays round the neck and the legs keep the carrier's hold (the
-/// rider moves); K4: the carrier's arms wrap further round the thighs, its hands under them by the knees
-/// (the carrier moves).
+/// rider moves); K4: the carrier's arms wrap further round the thighs, its hands under them by
+/// the knees (the carrier moves). Measured in docs/scenes.md ("piggyback").
 inline std::vector<PiggyKeySpec> piggy_key_specs() {
   return {
       {"rider's arms round the carrier's neck", 1,
