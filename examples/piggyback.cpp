@@ -36,7 +36,8 @@
 // segment's snap), bar 0.05 (density and centre errors printed for pairs with |w_k| >= 0.1);
 // hold_writhe_min = the smallest |w| of the hold pairs (piggy_holds) over the frames where they
 // hold (the carrier's arms - the rider's thighs K2 .. K4, the rider's left arm - the carrier's
-// neck K1 .. K4, its right arm - the neck K1 .. K2 and - the chest K3 .. K4); synthesis_ms = the topology motion's computation (all steps), median of 5 runs.
+// neck K1 .. K4, its right arm - the neck K1 .. K2 and - the chest K3 .. K4); synthesis_ms = the
+// topology motion's computation (all steps), median of 5 runs.
 //
 // Last line: RESULT piggyback keyframes=4 reached=.. max_keyframe_error=.. hold_writhe_min=..
 //            contacts=.. min_distance=.. synthesis_ms=.. joint_contacts=.. joint_hold_writhe_min=..
@@ -69,7 +70,9 @@ constexpr double kHeld = 0.1;
 
 std::vector<Coords> pair_coords(const std::vector<Eigen::Matrix3Xd>& P, const Pairs& pairs) {
   std::vector<Coords> c;
-  for (const auto& p : pairs) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
+  for (const auto& p : pairs)
+    c.push_back(
+        topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
   return c;
 }
 
@@ -79,18 +82,22 @@ std::vector<double> hold_minima(const ex::Motion& m, const std::vector<std::size
   std::vector<double> out;
   for (const ex::PiggyHold& h : ex::piggy_holds()) {
     double lo = 1e9;
-    for (std::size_t f = key[static_cast<std::size_t>(h.from - 1)]; f <= key[static_cast<std::size_t>(h.to - 1)]; ++f)
-      lo = std::min(lo, std::abs(topocoords::writhe(m.chain(f, h.pair.first), m.chain(f, h.pair.second))));
+    for (std::size_t f = key[static_cast<std::size_t>(h.from - 1)];
+         f <= key[static_cast<std::size_t>(h.to - 1)]; ++f)
+      lo = std::min(
+          lo, std::abs(topocoords::writhe(m.chain(f, h.pair.first), m.chain(f, h.pair.second))));
     out.push_back(lo);
   }
   return out;
 }
 
 /// Runs of consecutive frame pairs with a contact, "a-b, c-d".
-std::string contact_runs(const ex::Motion& m, const Pairs& pairs, const std::vector<double>& radii) {
+std::string contact_runs(const ex::Motion& m, const Pairs& pairs,
+                         const std::vector<double>& radii) {
   std::vector<std::size_t> frames;
   for (const auto& p : pairs)
-    for (const auto& e : m.contact_events(p.first, p.second, radii[p.first] + radii[p.second])) frames.push_back(e.frame);
+    for (const auto& e : m.contact_events(p.first, p.second, radii[p.first] + radii[p.second]))
+      frames.push_back(e.frame);
   std::sort(frames.begin(), frames.end());
   frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
   std::string runs;
@@ -130,7 +137,9 @@ int main(int argc, char** argv) {
   // ---- authoring: four keyframes, one character at a time ----
   const auto t_author = std::chrono::steady_clock::now();
   const ex::PiggyKeys keys = ex::piggy_keyframes(scene);
-  const double authoring_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_author).count();
+  const double authoring_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_author)
+          .count();
 
   // ---- joint-space motion ----
   ex::Motion joint;
@@ -138,9 +147,11 @@ int main(int argc, char** argv) {
   joint.add_frame(scene.points(keys.q[0]));
   for (std::size_t k = 0; k + 1 < keys.q.size(); ++k)
     for (int f = 1; f <= segment_frames; ++f)
-      joint.add_frame(scene.points(topocoords::interpolate_joints(keys.q[k], keys.q[k + 1], static_cast<double>(f) / segment_frames)));
+      joint.add_frame(scene.points(topocoords::interpolate_joints(
+          keys.q[k], keys.q[k + 1], static_cast<double>(f) / segment_frames)));
   std::vector<std::size_t> joint_key;
-  for (std::size_t k = 1; k < keys.q.size(); ++k) joint_key.push_back(k * static_cast<std::size_t>(segment_frames));
+  for (std::size_t k = 1; k < keys.q.size(); ++k)
+    joint_key.push_back(k * static_cast<std::size_t>(segment_frames));
 
   // ---- topology-space motion, timed: median of 5 runs ----
   std::vector<double> ms;
@@ -148,7 +159,8 @@ int main(int argc, char** argv) {
   for (int r = 0; r < 5; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     run = ex::piggy_topology(scene, keys.q);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   const double synthesis_ms = ms[2];
@@ -169,71 +181,96 @@ int main(int argc, char** argv) {
       const double e = std::abs(got[k][p].writhe - want[k][p].writhe);
       if (e > max_keyframe_error) max_keyframe_error = e, worst_pair = p, worst_key = k;
       if (std::abs(want[k][p].writhe) < kHeld) continue;  // no axis: density and centre say nothing
-      max_density_error = std::max(max_density_error, std::abs(topocoords::density_difference(got[k][p].density, want[k][p].density)));
-      max_center_error = std::max(max_center_error, (got[k][p].center - want[k][p].center).cwiseAbs().maxCoeff());
+      max_density_error =
+          std::max(max_density_error,
+                   std::abs(topocoords::density_difference(got[k][p].density, want[k][p].density)));
+      max_center_error =
+          std::max(max_center_error, (got[k][p].center - want[k][p].center).cwiseAbs().maxCoeff());
     }
   }
-  const std::vector<double> holds = hold_minima(topo, run.key_frame), joint_holds = hold_minima(joint, joint_key);
+  const std::vector<double> holds = hold_minima(topo, run.key_frame),
+                            joint_holds = hold_minima(joint, joint_key);
   const double hold_writhe_min = *std::min_element(holds.begin(), holds.end());
   const double joint_hold_min = *std::min_element(joint_holds.begin(), joint_holds.end());
 
   if (!opt.quiet) {
-    std::printf("piggyback: Fig. 13c of Ho & Komura 2009 (two humanoids, 84 coordinates, 46 moving; the rider's "
-                "pelvis fixed 0.25 m behind and 0.25 m above the carrier's; 13 paths, 48 pairs)\n\n");
-    std::printf("keyframe                                       moved    target w                          "
-                "authored: status  frames  reached w\n");
+    std::printf(
+        "piggyback: Fig. 13c of Ho & Komura 2009 (two humanoids, 84 coordinates, 46 moving; the "
+        "rider's "
+        "pelvis fixed 0.25 m behind and 0.25 m above the carrier's; 13 paths, 48 pairs)\n\n");
+    std::printf(
+        "keyframe                                       moved    target w                          "
+        "authored: status  frames  reached w\n");
     for (std::size_t k = 0; k < specs.size(); ++k) {
       std::string tw, rw;
       for (std::size_t t = 0; t < specs[k].targets.size(); ++t) {
         const auto& target = specs[k].targets[t];
         char one[96];
-        std::snprintf(one, sizeof one, "%s%s/%s %+.2f", t ? ", " : "", names[target.first.first].c_str() + (target.first.first < 6 ? 8 : 6),
-                      names[target.first.second].c_str() + (target.first.second < 6 ? 8 : 6), target.second);
+        std::snprintf(one, sizeof one, "%s%s/%s %+.2f", t ? ", " : "",
+                      names[target.first.first].c_str() + (target.first.first < 6 ? 8 : 6),
+                      names[target.first.second].c_str() + (target.first.second < 6 ? 8 : 6),
+                      target.second);
         tw += one;
         std::snprintf(one, sizeof one, "%s%+.3f", t ? " " : "", keys.authored[k].reached[t].writhe);
         rw += one;
       }
       std::printf("K%zu %-44s %-7s  %s\n   %-44s %-7s  %-33s %-16s %6d  %s\n", k + 1, specs[k].name,
                   specs[k].active == 0 ? "carrier" : "rider", tw.c_str(), "", "", "",
-                  topocoords::to_string(keys.authored[k].status), keys.authored[k].frames, rw.c_str());
+                  topocoords::to_string(keys.authored[k].status), keys.authored[k].frames,
+                  rw.c_str());
     }
-    std::printf("\nat each keyframe's last stepped frame of the topology motion (held pairs, |w_k| >= %.1f):\n", kHeld);
+    std::printf(
+        "\nat each keyframe's last stepped frame of the topology motion (held pairs, |w_k| >= "
+        "%.1f):\n",
+        kHeld);
     for (std::size_t k = 0; k < got.size(); ++k)
       for (std::size_t p = 0; p < pairs.size(); ++p) {
         if (std::abs(want[k][p].writhe) < kHeld) continue;
-        std::printf("  K%zu %-17s / %-17s  w %+.3f (target %+.3f)  d err %.3f rad  c err %.2f\n", k + 1,
-                    names[pairs[p].first].c_str(), names[pairs[p].second].c_str(), got[k][p].writhe, want[k][p].writhe,
+        std::printf("  K%zu %-17s / %-17s  w %+.3f (target %+.3f)  d err %.3f rad  c err %.2f\n",
+                    k + 1, names[pairs[p].first].c_str(), names[pairs[p].second].c_str(),
+                    got[k][p].writhe, want[k][p].writhe,
                     std::abs(topocoords::density_difference(got[k][p].density, want[k][p].density)),
                     (got[k][p].center - want[k][p].center).cwiseAbs().maxCoeff());
       }
     std::printf("\ncontacts (swept, frame pairs)     pairs   joint space   topology space\n");
     for (const auto& g : ex::piggy_pair_groups())
-      std::printf("  %-33s %3zu   %11d   %14d\n", g.first.c_str(), g.second.size(), joint.count_contacts(g.second, radii),
-                  topo.count_contacts(g.second, radii));
+      std::printf("  %-33s %3zu   %11d   %14d\n", g.first.c_str(), g.second.size(),
+                  joint.count_contacts(g.second, radii), topo.count_contacts(g.second, radii));
     std::printf("  %-33s %3zu   %11d   %14d\n", "all", pairs.size(), joint_contacts, contacts);
-    std::printf("  min clearance (swept)                   %+.4f m      %+.4f m\n", joint_min, min_distance);
-    std::printf("  frames                                  %6zu          %6zu   (%d steps not Solved, %d backtracks)\n",
-                joint.frames(), topo.frames(), run.not_solved, run.backtracks);
+    std::printf("  min clearance (swept)                   %+.4f m      %+.4f m\n", joint_min,
+                min_distance);
+    std::printf(
+        "  frames                                  %6zu          %6zu   (%d steps not Solved, %d "
+        "backtracks)\n",
+        joint.frames(), topo.frames(), run.not_solved, run.backtracks);
     std::printf("  joint space: contacts between frames %s (keyframes at 60, 120, 180, 240)\n",
                 contact_runs(joint, pairs, radii).c_str());
     for (const auto& p : pairs) {
       const int n = joint.count_contacts(p.first, p.second, radii[p.first] + radii[p.second]);
       if (n > 0)
-        std::printf("    %-17s / %-17s %3d  frames %s\n", names[p.first].c_str(), names[p.second].c_str(), n,
-                    contact_runs(joint, {p}, radii).c_str());
+        std::printf("    %-17s / %-17s %3d  frames %s\n", names[p.first].c_str(),
+                    names[p.second].c_str(), n, contact_runs(joint, {p}, radii).c_str());
     }
-    std::printf("\nholds: smallest |w| over the frames where they hold   joint space   topology space\n");
+    std::printf(
+        "\nholds: smallest |w| over the frames where they hold   joint space   topology space\n");
     const std::vector<ex::PiggyHold> hl = ex::piggy_holds();
     for (std::size_t h = 0; h < hl.size(); ++h)
-      std::printf("  %-17s / %-17s K%d..K%d      %.3f          %.3f\n", names[hl[h].pair.first].c_str(),
-                  names[hl[h].pair.second].c_str(), hl[h].from, hl[h].to, joint_holds[h], holds[h]);
+      std::printf("  %-17s / %-17s K%d..K%d      %.3f          %.3f\n",
+                  names[hl[h].pair.first].c_str(), names[hl[h].pair.second].c_str(), hl[h].from,
+                  hl[h].to, joint_holds[h], holds[h]);
     for (std::size_t k = 0; k < run.segments.size(); ++k)
-      std::printf("  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n", k + 1,
-                  run.segments[k].frames, run.segments[k].settle_frames, run.segments[k].max_pose_gap);
-    std::printf("keyframe errors (bar: writhe 0.05): writhe %.4f (K%zu %s / %s), density %.4f rad, centre %.3f "
-                "segments; synthesis %.1f ms (median of 5); authoring the four keyframes %.1f ms (one run)\n",
-                max_keyframe_error, worst_key + 1, names[pairs[worst_pair].first].c_str(),
-                names[pairs[worst_pair].second].c_str(), max_density_error, max_center_error, synthesis_ms, authoring_ms);
+      std::printf(
+          "  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n",
+          k + 1, run.segments[k].frames, run.segments[k].settle_frames,
+          run.segments[k].max_pose_gap);
+    std::printf(
+        "keyframe errors (bar: writhe 0.05): writhe %.4f (K%zu %s / %s), density %.4f rad, centre "
+        "%.3f "
+        "segments; synthesis %.1f ms (median of 5); authoring the four keyframes %.1f ms (one "
+        "run)\n",
+        max_keyframe_error, worst_key + 1, names[pairs[worst_pair].first].c_str(),
+        names[pairs[worst_pair].second].c_str(), max_density_error, max_center_error, synthesis_ms,
+        authoring_ms);
   }
   if (!opt.frames_path.empty()) {
     const std::string jp = ex::frames_path_with_suffix(opt.frames_path, "_joint");
@@ -245,11 +282,16 @@ int main(int argc, char** argv) {
   }
   if (!opt.svg_path.empty()) {
     ex::SvgOptions so;
-    so.title = "Piggyback: two characters authored one at a time in topology space (Ho & Komura 2009, Fig. 13c)";
+    so.title =
+        "Piggyback: two characters authored one at a time in topology space (Ho & Komura 2009, "
+        "Fig. 13c)";
     char sub[240];
-    std::snprintf(sub, sizeof sub, "rest -> rider's arms round the neck -> carrier's arms round the thighs -> rider's "
-                  "right arm to the chest -> carrier's hands under the knees. Joint space: %d contacts; topology space: %d.",
-                  joint_contacts, contacts);
+    std::snprintf(
+        sub, sizeof sub,
+        "rest -> rider's arms round the neck -> carrier's arms round the thighs -> rider's "
+        "right arm to the chest -> carrier's hands under the knees. Joint space: %d contacts; "
+        "topology space: %d.",
+        joint_contacts, contacts);
     so.subtitle = sub;
     auto key_frames = [](const std::vector<std::size_t>& ends) {
       std::vector<std::size_t> f = {0};
@@ -265,8 +307,19 @@ int main(int argc, char** argv) {
     so.row_titles = {"joint-space linear interpolation of the keyframes",
                      "topology-space interpolation (eq. 9 steps, both characters moving)"};
     // one colour per body part of each character (the legend names each colour once)
-    so.chain_names = {"carrier arms", "", "carrier trunk, neck", "", "carrier legs", "", "rider arms", "",
-                      "rider torso", "rider legs", "", "", ""};
+    so.chain_names = {"carrier arms",
+                      "",
+                      "carrier trunk, neck",
+                      "",
+                      "carrier legs",
+                      "",
+                      "rider arms",
+                      "",
+                      "rider torso",
+                      "rider legs",
+                      "",
+                      "",
+                      ""};
     so.colours = {0, 0, 5, 5, 8, 8, 1, 1, 4, 3, 3, 3, 3};
     so.view = ex::view_from(20, -75);  // from the right side and a little in front, above
     so.panel = 190;
@@ -279,11 +332,13 @@ int main(int argc, char** argv) {
   }
   // the claims: every keyframe reached and met, no contact, every hold wrapped where it holds
   // (|w| >= 0.1), and the joint-space comparison not contact-free
-  const bool ok = keys.reached == 4 && contacts == 0 && joint_contacts > 0 && max_keyframe_error <= 0.05 &&
-                  hold_writhe_min >= kHeld;
-  std::printf("RESULT piggyback keyframes=4 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f contacts=%d "
-              "min_distance=%.4f synthesis_ms=%.1f joint_contacts=%d joint_hold_writhe_min=%.3f\n",
-              keys.reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms, joint_contacts,
-              joint_hold_min);
+  const bool ok = keys.reached == 4 && contacts == 0 && joint_contacts > 0 &&
+                  max_keyframe_error <= 0.05 && hold_writhe_min >= kHeld;
+  std::printf(
+      "RESULT piggyback keyframes=4 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f "
+      "contacts=%d "
+      "min_distance=%.4f synthesis_ms=%.1f joint_contacts=%d joint_hold_writhe_min=%.3f\n",
+      keys.reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms,
+      joint_contacts, joint_hold_min);
   return ok ? 0 : 1;
 }

@@ -56,18 +56,18 @@ constexpr Eigen::Index kRiderFirst = 42;
 
 /// The chains of the scene (path k = chain k of every step and of the recorded motions).
 enum PiggyChain : std::size_t {
-  kCarrierLeftArm,   ///< shoulder -> elbow -> wrist -> hand tip (0.04 m)
+  kCarrierLeftArm,  ///< shoulder -> elbow -> wrist -> hand tip (0.04 m)
   kCarrierRightArm,
-  kCarrierTrunk,     ///< pelvis -> spine -> chest -> neck base (0.09 m)
-  kCarrierHead,      ///< neck base -> head -> head top (0.09 m)
-  kCarrierLeftLeg,   ///< hip -> knee -> ankle -> toe -> toe tip (0.06 m; frozen: it stands)
+  kCarrierTrunk,    ///< pelvis -> spine -> chest -> neck base (0.09 m)
+  kCarrierHead,     ///< neck base -> head -> head top (0.09 m)
+  kCarrierLeftLeg,  ///< hip -> knee -> ankle -> toe -> toe tip (0.06 m; frozen: it stands)
   kCarrierRightLeg,
-  kRiderLeftArm,     ///< as the carrier's
+  kRiderLeftArm,  ///< as the carrier's
   kRiderRightArm,
-  kRiderTorso,       ///< pelvis -> head top (0.09 m)
-  kRiderLeftThigh,   ///< hip -> knee (0.06 m)
+  kRiderTorso,      ///< pelvis -> head top (0.09 m)
+  kRiderLeftThigh,  ///< hip -> knee (0.06 m)
   kRiderRightThigh,
-  kRiderLeftShin,    ///< knee -> ankle -> toe -> toe tip (0.06 m)
+  kRiderLeftShin,  ///< knee -> ankle -> toe -> toe tip (0.06 m)
   kRiderRightShin,
   kPiggyChains
 };
@@ -76,8 +76,8 @@ using PiggyPairs = std::vector<std::pair<std::size_t, std::size_t>>;
 
 inline std::vector<std::string> piggy_chain_names() {
   return {"carrier L arm", "carrier R arm", "carrier trunk", "carrier neck/head", "carrier L leg",
-          "carrier R leg", "rider L arm", "rider R arm", "rider torso", "rider L thigh",
-          "rider R thigh", "rider L shin", "rider R shin"};
+          "carrier R leg", "rider L arm",   "rider R arm",   "rider torso",       "rider L thigh",
+          "rider R thigh", "rider L shin",  "rider R shin"};
 }
 
 inline std::vector<double> piggy_radii() {
@@ -91,35 +91,54 @@ inline std::vector<double> piggy_radii() {
 inline std::vector<std::pair<std::string, PiggyPairs>> piggy_pair_groups() {
   using P = PiggyPairs;
   return {
-      {"carrier's own",
-       P{{kCarrierLeftArm, kCarrierRightArm}, {kCarrierLeftArm, kCarrierTrunk}, {kCarrierRightArm, kCarrierTrunk},
-         {kCarrierLeftArm, kCarrierHead}, {kCarrierRightArm, kCarrierHead},
-         {kCarrierLeftArm, kCarrierLeftLeg}, {kCarrierRightArm, kCarrierRightLeg}}},
-      {"rider's own",
-       P{{kRiderLeftArm, kRiderRightArm}, {kRiderLeftArm, kRiderTorso}, {kRiderRightArm, kRiderTorso},
-         {kRiderLeftArm, kRiderLeftThigh}, {kRiderRightArm, kRiderRightThigh},
-         {kRiderLeftArm, kRiderLeftShin}, {kRiderRightArm, kRiderRightShin},
-         {kRiderLeftThigh, kRiderRightThigh}, {kRiderLeftShin, kRiderRightShin}}},
-      {"carrier arm - rider leg",
-       P{{kCarrierLeftArm, kRiderLeftThigh}, {kCarrierRightArm, kRiderRightThigh},
-         {kCarrierLeftArm, kRiderRightThigh}, {kCarrierRightArm, kRiderLeftThigh},
-         {kCarrierLeftArm, kRiderLeftShin}, {kCarrierRightArm, kRiderRightShin},
-         {kCarrierLeftArm, kRiderRightShin}, {kCarrierRightArm, kRiderLeftShin}}},
-      {"rider arm - carrier trunk/neck",
-       P{{kRiderLeftArm, kCarrierHead}, {kRiderRightArm, kCarrierHead},
-         {kRiderLeftArm, kCarrierTrunk}, {kRiderRightArm, kCarrierTrunk}}},
-      {"arm - arm",
-       P{{kCarrierLeftArm, kRiderLeftArm}, {kCarrierLeftArm, kRiderRightArm},
-         {kCarrierRightArm, kRiderLeftArm}, {kCarrierRightArm, kRiderRightArm}}},
-      {"torsos, rider legs - carrier body",
-       P{{kCarrierLeftArm, kRiderTorso}, {kCarrierRightArm, kRiderTorso},
-         {kCarrierTrunk, kRiderTorso}, {kCarrierHead, kRiderTorso},
-         {kCarrierTrunk, kRiderLeftThigh}, {kCarrierTrunk, kRiderRightThigh},
-         {kCarrierTrunk, kRiderLeftShin}, {kCarrierTrunk, kRiderRightShin},
-         {kCarrierLeftLeg, kRiderLeftThigh}, {kCarrierRightLeg, kRiderRightThigh},
-         {kCarrierLeftLeg, kRiderRightThigh}, {kCarrierRightLeg, kRiderLeftThigh},
-         {kCarrierLeftLeg, kRiderLeftShin}, {kCarrierRightLeg, kRiderRightShin},
-         {kCarrierLeftLeg, kRiderRightShin}, {kCarrierRightLeg, kRiderLeftShin}}},
+      {"carrier's own", P{{kCarrierLeftArm, kCarrierRightArm},
+                          {kCarrierLeftArm, kCarrierTrunk},
+                          {kCarrierRightArm, kCarrierTrunk},
+                          {kCarrierLeftArm, kCarrierHead},
+                          {kCarrierRightArm, kCarrierHead},
+                          {kCarrierLeftArm, kCarrierLeftLeg},
+                          {kCarrierRightArm, kCarrierRightLeg}}},
+      {"rider's own", P{{kRiderLeftArm, kRiderRightArm},
+                        {kRiderLeftArm, kRiderTorso},
+                        {kRiderRightArm, kRiderTorso},
+                        {kRiderLeftArm, kRiderLeftThigh},
+                        {kRiderRightArm, kRiderRightThigh},
+                        {kRiderLeftArm, kRiderLeftShin},
+                        {kRiderRightArm, kRiderRightShin},
+                        {kRiderLeftThigh, kRiderRightThigh},
+                        {kRiderLeftShin, kRiderRightShin}}},
+      {"carrier arm - rider leg", P{{kCarrierLeftArm, kRiderLeftThigh},
+                                    {kCarrierRightArm, kRiderRightThigh},
+                                    {kCarrierLeftArm, kRiderRightThigh},
+                                    {kCarrierRightArm, kRiderLeftThigh},
+                                    {kCarrierLeftArm, kRiderLeftShin},
+                                    {kCarrierRightArm, kRiderRightShin},
+                                    {kCarrierLeftArm, kRiderRightShin},
+                                    {kCarrierRightArm, kRiderLeftShin}}},
+      {"rider arm - carrier trunk/neck", P{{kRiderLeftArm, kCarrierHead},
+                                           {kRiderRightArm, kCarrierHead},
+                                           {kRiderLeftArm, kCarrierTrunk},
+                                           {kRiderRightArm, kCarrierTrunk}}},
+      {"arm - arm", P{{kCarrierLeftArm, kRiderLeftArm},
+                      {kCarrierLeftArm, kRiderRightArm},
+                      {kCarrierRightArm, kRiderLeftArm},
+                      {kCarrierRightArm, kRiderRightArm}}},
+      {"torsos, rider legs - carrier body", P{{kCarrierLeftArm, kRiderTorso},
+                                              {kCarrierRightArm, kRiderTorso},
+                                              {kCarrierTrunk, kRiderTorso},
+                                              {kCarrierHead, kRiderTorso},
+                                              {kCarrierTrunk, kRiderLeftThigh},
+                                              {kCarrierTrunk, kRiderRightThigh},
+                                              {kCarrierTrunk, kRiderLeftShin},
+                                              {kCarrierTrunk, kRiderRightShin},
+                                              {kCarrierLeftLeg, kRiderLeftThigh},
+                                              {kCarrierRightLeg, kRiderRightThigh},
+                                              {kCarrierLeftLeg, kRiderRightThigh},
+                                              {kCarrierRightLeg, kRiderLeftThigh},
+                                              {kCarrierLeftLeg, kRiderLeftShin},
+                                              {kCarrierRightLeg, kRiderRightShin},
+                                              {kCarrierLeftLeg, kRiderRightShin},
+                                              {kCarrierRightLeg, kRiderLeftShin}}},
   };
 }
 
@@ -143,7 +162,8 @@ struct PiggyScene {
     topocoords::add_humanoid<double>(rider, topocoords::kRootLink, Eigen::Matrix3d::Identity(),
                                      rider_pelvis());
     const int mc = paths.add_model(carrier, 0), mr = paths.add_model(rider, kRiderFirst);
-    const auto add = [this](int m, const topocoords::KinematicTree<double>& t, const char* a, const char* b) {
+    const auto add = [this](int m, const topocoords::KinematicTree<double>& t, const char* a,
+                            const char* b) {
       path.push_back(paths.add_path(m, topocoords::point_path(t, t.find_link(a), t.find_link(b))));
     };
     add(mc, carrier, "l_shoulder", "l_hand_tip");
@@ -189,8 +209,10 @@ struct PiggyScene {
   /// The coordinates that may move: true for the carrier's arms, the rider's arms and legs.
   std::vector<bool> movable() const {
     std::vector<bool> m(static_cast<std::size_t>(nq()), false);
-    const auto span = [&](bool of_rider, const std::string& first, const std::string& last, int last_dof) {
-      for (Eigen::Index i = coordinate(of_rider, first, 0); i <= coordinate(of_rider, last, last_dof - 1); ++i)
+    const auto span = [&](bool of_rider, const std::string& first, const std::string& last,
+                          int last_dof) {
+      for (Eigen::Index i = coordinate(of_rider, first, 0);
+           i <= coordinate(of_rider, last, last_dof - 1); ++i)
         m[static_cast<std::size_t>(i)] = true;
     };
     for (const char* s : {"l_", "r_"}) {
@@ -234,7 +256,8 @@ struct PiggyScene {
 /// The step limits of the scene: 0 on every coordinate that never moves (PiggyScene::movable),
 /// +-1e9 elsewhere; Characters::apply adds the constrained character's block.
 inline std::pair<Eigen::VectorXd, Eigen::VectorXd> piggy_step_limits(const PiggyScene& s) {
-  Eigen::VectorXd lo = Eigen::VectorXd::Constant(s.nq(), -1e9), hi = Eigen::VectorXd::Constant(s.nq(), 1e9);
+  Eigen::VectorXd lo = Eigen::VectorXd::Constant(s.nq(), -1e9),
+                  hi = Eigen::VectorXd::Constant(s.nq(), 1e9);
   const std::vector<bool> m = s.movable();
   for (Eigen::Index i = 0; i < s.nq(); ++i)
     if (!m[static_cast<std::size_t>(i)]) lo(i) = hi(i) = 0;
@@ -292,14 +315,20 @@ struct PiggyKeySpec {
 /// the knees (the carrier moves). Measured in docs/scenes.md ("piggyback").
 inline std::vector<PiggyKeySpec> piggy_key_specs() {
   return {
-      {"rider's arms round the carrier's neck", 1,
+      {"rider's arms round the carrier's neck",
+       1,
        {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierHead}, 0.35}}},
-      {"carrier's arms round the rider's thighs", 0,
+      {"carrier's arms round the rider's thighs",
+       0,
        {{{kCarrierLeftArm, kRiderLeftThigh}, -0.35}, {{kCarrierRightArm, kRiderRightThigh}, 0.35}}},
-      {"rider's right arm down round the chest", 1,
-       {{{kRiderLeftArm, kCarrierHead}, -0.35}, {{kRiderRightArm, kCarrierTrunk}, 0.20},
-        {{kCarrierLeftArm, kRiderLeftThigh}, -0.35}, {{kCarrierRightArm, kRiderRightThigh}, 0.35}}},
-      {"carrier's hands under the knees", 0,
+      {"rider's right arm down round the chest",
+       1,
+       {{{kRiderLeftArm, kCarrierHead}, -0.35},
+        {{kRiderRightArm, kCarrierTrunk}, 0.20},
+        {{kCarrierLeftArm, kRiderLeftThigh}, -0.35},
+        {{kCarrierRightArm, kRiderRightThigh}, 0.35}}},
+      {"carrier's hands under the knees",
+       0,
        {{{kCarrierLeftArm, kRiderLeftThigh}, -0.50}, {{kCarrierRightArm, kRiderRightThigh}, 0.50}}},
   };
 }
@@ -314,8 +343,10 @@ struct PiggyHold {
 /// The carrier's arms hold the thighs from K2 on; the rider's left arm holds the neck from K1
 /// on, its right arm the neck from K1 to K2 and the chest from K3 on.
 inline std::vector<PiggyHold> piggy_holds() {
-  return {{{kCarrierLeftArm, kRiderLeftThigh}, 2, 4}, {{kCarrierRightArm, kRiderRightThigh}, 2, 4},
-          {{kRiderLeftArm, kCarrierHead}, 1, 4},    {{kRiderRightArm, kCarrierHead}, 1, 2},
+  return {{{kCarrierLeftArm, kRiderLeftThigh}, 2, 4},
+          {{kCarrierRightArm, kRiderRightThigh}, 2, 4},
+          {{kRiderLeftArm, kCarrierHead}, 1, 4},
+          {{kRiderRightArm, kCarrierHead}, 1, 2},
           {{kRiderRightArm, kCarrierTrunk}, 3, 4}};
 }
 
@@ -339,8 +370,10 @@ struct PiggyKeys {
 /// one_at_a_time = false: both characters move while every keyframe is authored (the setting
 /// section 4.1 switches; the example's default is one at a time). q_rest_in: the rest pose
 /// (empty: scene.rest_pose()).
-inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySpec>& specs = piggy_key_specs(),
-                                 const Eigen::VectorXd& q_rest_in = Eigen::VectorXd(), bool one_at_a_time = true) {
+inline PiggyKeys piggy_keyframes(PiggyScene& scene,
+                                 const std::vector<PiggyKeySpec>& specs = piggy_key_specs(),
+                                 const Eigen::VectorXd& q_rest_in = Eigen::VectorXd(),
+                                 bool one_at_a_time = true) {
   topocoords::Characters<double> cast = piggy_cast();
   PiggyStep s(scene, cast);
   const PiggyPairs pairs = piggy_pairs();
@@ -350,13 +383,16 @@ inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySp
     s.step.set_writhe_target(task.back(), 0.0);  // every writhe task needs a target to solve
   }
   const Eigen::VectorXd q_rest = q_rest_in.size() == scene.nq() ? q_rest_in : scene.rest_pose();
-  const int rest_task = s.step.add_kinematic_rows(scene.nq(), topocoords::KinematicMode::Soft, 0.005);
+  const int rest_task =
+      s.step.add_kinematic_rows(scene.nq(), topocoords::KinematicMode::Soft, 0.005);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(scene.nq(), scene.nq());
   auto load = [&](const Eigen::VectorXd& q) {
     s.load(q);
     s.step.set_kinematic_rows(rest_task, I, q_rest - q);
   };
-  auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) { s.trial_points(q, P); };
+  auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) {
+    s.trial_points(q, P);
+  };
   PiggyKeys keys;
   keys.q.push_back(q_rest);
   for (const PiggyKeySpec& spec : specs) {
@@ -371,9 +407,9 @@ inline PiggyKeys piggy_keyframes(PiggyScene& scene, const std::vector<PiggyKeySp
       s.step.set_weight(task[k], 10.0);
       targets.push_back(topocoords::KeyframeTarget<double>::writhe(task[k], tw.second));
     }
-    keys.authored.push_back(topocoords::make_keyframe(s.step, targets, keys.q.back(), load,
-                                                      topocoords::KeyframeAuthoringOptions<double>(),
-                                                      [](int, const Eigen::VectorXd&) {}, points_at));
+    keys.authored.push_back(topocoords::make_keyframe(
+        s.step, targets, keys.q.back(), load, topocoords::KeyframeAuthoringOptions<double>(),
+        [](int, const Eigen::VectorXd&) {}, points_at));
     if (keys.authored.back().status == topocoords::KeyframeStatus::Reached) ++keys.reached;
     keys.q.push_back(keys.authored.back().q);
   }
@@ -402,7 +438,8 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
   PiggyStep s(scene, cast);
   const PiggyPairs pairs = piggy_pairs();
   std::vector<int> tasks;
-  for (const auto& p : pairs) tasks.push_back(s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0));
+  for (const auto& p : pairs)
+    tasks.push_back(s.step.add_pair_tracking(s.chain[p.first], s.chain[p.second], 10.0));
   topocoords::KeyframeTrackingOptions<double> options;
   options.frames = 60;
   options.pose_task = s.step.add_kinematic_rows(scene.nq(), topocoords::KinematicMode::Soft, 0.0);
@@ -422,7 +459,9 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
     options.keyframe_matrices.push_back(T);
   }
   auto load = [&](const Eigen::VectorXd& q) { s.load(q); };
-  auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) { s.trial_points(q, P); };
+  auto points_at = [&](const Eigen::VectorXd& q, std::vector<Eigen::Matrix3Xd>& P) {
+    s.trial_points(q, P);
+  };
   PiggyTopology run;
   run.motion.add_frame(scene.points(keys[0]));
   run.segment.push_back(0);
@@ -444,7 +483,8 @@ inline PiggyTopology piggy_topology(PiggyScene& scene, const std::vector<Eigen::
     if (r.status != topocoords::StepStatus::Solved) ++run.not_solved;
     run.backtracks += r.backtracks;
   };
-  run.segments = topocoords::track_keyframes(s.step, tasks, keys, coordinates, load, options, record, points_at);
+  run.segments = topocoords::track_keyframes(s.step, tasks, keys, coordinates, load, options,
+                                             record, points_at);
   run.key_frame.push_back(run.motion.frames());
   run.motion.add_frame(scene.points(keys.back()));  // the last snap
   run.segment.push_back(segment_seen);
