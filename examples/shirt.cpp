@@ -23,11 +23,6 @@
 // Last line: RESULT shirt rings=6 passed=.. contacts=.. min_distance=.. synthesis_ms=..
 //            frames=.. min_writhe_at_switch=.. frozen_passed=.. frozen_contacts=..
 // Exit code 0 only if passed == 6 and contacts == 0.
-// gcc 12 with AVX-512 (-march=native, the bench preset) reports a false -Warray-bounds inside
-// Eigen's vectorised copy in Paths::evaluate (paths.hpp), as in bench/bench_step.cpp.
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic ignored "-Warray-bounds"
-#endif
 
 #include <algorithm>
 #include <chrono>

@@ -316,13 +316,15 @@ class Paths {
         Vector3 x = Vector3::Zero();
         m.point_jacobian.setZero(3, m.size);
         m.point(m.q_block, path.points[k].id, x, with_jacobian ? &m.point_jacobian : nullptr);
-        P.col(static_cast<Index>(k)) = x;
+        // entry by entry: gcc 12 at -O3 -march=native (AVX-512) reports a false -Warray-bounds
+        // for a Vector3 assigned to a column of a dynamic matrix
+        for (Index i = 0; i < 3; ++i) P(i, static_cast<Index>(k)) = x(i);
         if (!with_jacobian) continue;
         const bool shaped = m.point_jacobian.rows() == 3 && m.point_jacobian.cols() == m.size;
         for (Index c = 0; c < m.size; ++c) {
           const Index column = column_of(path, static_cast<int>(m.first + c));
-          path.J.block(3 * static_cast<Index>(k), column, 3, 1) =
-              shaped ? Vector3(m.point_jacobian.col(c)) : Vector3::Constant(detail::quiet_nan<Scalar>());
+          for (Index i = 0; i < 3; ++i)
+            path.J(3 * static_cast<Index>(k) + i, column) = shaped ? m.point_jacobian(i, c) : detail::quiet_nan<Scalar>();
         }
       }
     }
