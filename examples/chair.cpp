@@ -73,27 +73,6 @@ ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title, const ex:
   return s;
 }
 
-/// Runs of consecutive frame pairs with a contact, "a-b, c-d".
-std::string contact_runs(const ex::Motion& m, const Pairs& pairs, const std::vector<double>& radii) {
-  std::vector<std::size_t> frames;
-  for (const auto& p : pairs)
-    for (const auto& e : m.contact_events(p.first, p.second, radii[p.first] + radii[p.second])) frames.push_back(e.frame);
-  std::sort(frames.begin(), frames.end());
-  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
-  std::string runs;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    char buf[48];
-    if (i == 0 || frames[i] != frames[i - 1] + 1) {
-      std::snprintf(buf, sizeof buf, "%s%zu", runs.empty() ? "" : ", ", frames[i]);
-      runs += buf;
-    }
-    if (i + 1 == frames.size() || frames[i + 1] != frames[i] + 1) {
-      std::snprintf(buf, sizeof buf, "-%zu", frames[i] + 1);
-      runs += buf;
-    }
-  }
-  return runs.empty() ? "none" : runs;
-}
 
 }  // namespace
 
@@ -201,7 +180,7 @@ int main(int argc, char** argv) {
                 topo.frames(), topo.count_contacts(body_pairs, radii), topo.count_contacts(pipe_pairs, radii),
                 min_distance, run.not_solved, run.backtracks);
     std::printf("  joint space: contacts between frames %s (keyframes at 60, 120, ..., 300)\n",
-                contact_runs(joint, pairs, radii).c_str());
+                joint.contact_runs(pairs, radii).c_str());
     for (std::size_t k = 0; k < run.segments.size(); ++k)
       std::printf("  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n", k + 1,
                   run.segments[k].frames, run.segments[k].settle_frames, run.segments[k].max_pose_gap);

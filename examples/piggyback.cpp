@@ -91,29 +91,6 @@ std::vector<double> hold_minima(const ex::Motion& m, const std::vector<std::size
   return out;
 }
 
-/// Runs of consecutive frame pairs with a contact, "a-b, c-d".
-std::string contact_runs(const ex::Motion& m, const Pairs& pairs,
-                         const std::vector<double>& radii) {
-  std::vector<std::size_t> frames;
-  for (const auto& p : pairs)
-    for (const auto& e : m.contact_events(p.first, p.second, radii[p.first] + radii[p.second]))
-      frames.push_back(e.frame);
-  std::sort(frames.begin(), frames.end());
-  frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
-  std::string runs;
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    char buf[48];
-    if (i == 0 || frames[i] != frames[i - 1] + 1) {
-      std::snprintf(buf, sizeof buf, "%s%zu", runs.empty() ? "" : ", ", frames[i]);
-      runs += buf;
-    }
-    if (i + 1 == frames.size() || frames[i + 1] != frames[i] + 1) {
-      std::snprintf(buf, sizeof buf, "-%zu", frames[i] + 1);
-      runs += buf;
-    }
-  }
-  return runs.empty() ? "none" : runs;
-}
 
 ex::SidecarInfo sidecar(const ex::Motion& m, const std::string& title) {
   ex::SidecarInfo s = ex::sidecar_for(m, title, ex::piggy_chain_names(), ex::piggy_hold_pairs(),
@@ -244,12 +221,12 @@ int main(int argc, char** argv) {
         "backtracks)\n",
         joint.frames(), topo.frames(), run.not_solved, run.backtracks);
     std::printf("  joint space: contacts between frames %s (keyframes at 60, 120, 180, 240)\n",
-                contact_runs(joint, pairs, radii).c_str());
+                joint.contact_runs(pairs, radii).c_str());
     for (const auto& p : pairs) {
       const int n = joint.count_contacts(p.first, p.second, radii[p.first] + radii[p.second]);
       if (n > 0)
         std::printf("    %-17s / %-17s %3d  frames %s\n", names[p.first].c_str(),
-                    names[p.second].c_str(), n, contact_runs(joint, {p}, radii).c_str());
+                    names[p.second].c_str(), n, joint.contact_runs({p}, radii).c_str());
     }
     std::printf(
         "\nholds: smallest |w| over the frames where they hold   joint space   topology space\n");

@@ -313,21 +313,7 @@ int main(int argc, char** argv) {
                 topo.frames(), topo.count_contacts(0, 1, 2 * kArmRadius), topo.count_contacts(0, 2, kArmRadius + kTorsoRadius),
                 topo.count_contacts(1, 2, kArmRadius + kTorsoRadius), min_distance, run.not_solved, run.backtracks);
     // where the joint motion's arm-arm contacts are: runs of consecutive frame pairs
-    std::string runs;
-    const auto events = joint.contact_events(0, 1, 2 * kArmRadius);
-    for (std::size_t i = 0; i < events.size(); ++i) {
-      const bool starts = i == 0 || events[i].frame != events[i - 1].frame + 1;
-      const bool ends = i + 1 == events.size() || events[i + 1].frame != events[i].frame + 1;
-      char buf[48];
-      if (starts) {
-        std::snprintf(buf, sizeof buf, "%s%zu", runs.empty() ? "" : ", ", events[i].frame);
-        runs += buf;
-      }
-      if (ends) {
-        std::snprintf(buf, sizeof buf, "-%zu", events[i].frame + 1);
-        runs += buf;
-      }
-    }
+    const std::string runs = joint.contact_runs({{0, 1}}, kRadii);
     std::printf("  joint space: arm-arm contacts between frames %s (keyframes at 60, 120, 180)\n", runs.c_str());
     for (std::size_t k = 0; k < run.segments.size(); ++k)
       std::printf("  segment %zu: %d steps (%d settling), gap to the keyframe before its snap %.1e rad\n", k + 1,

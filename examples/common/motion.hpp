@@ -17,6 +17,7 @@
 //   m.count_contacts({{a, b}, ...}, radii)  // certified to keep chains a and b farther apart than
 //                                           // radius (r_a + r_b; radii: one per chain):
 //                                           // topocoords::swept_contact's lower bound <= radius
+//   m.contact_runs({{a, b}, ...}, radii)    // those contacts as runs of frames, "40-54, 70-115"
 //   m.min_swept_distance(a, b)              // certified minimum distance of a and b over the
 //   m.min_swept_clearance(pairs, radii)     // whole motion (lower bound); minus r_a + r_b
 //   m.count_penetrations(a, b)              // GLI jumps (consecutive frames f, f+1, one segment
@@ -217,6 +218,22 @@ class Motion {
     for (const auto& p : pairs)
       best = std::min(best, min_swept_distance(p.first, p.second) - pair_radius(p, radii));
     return best;
+  }
+  /// The frame pairs with a swept contact over `pairs` as runs of consecutive frames, "a-b, c-d"
+  /// (a run a-b: the motions from frame a to frame b); "none" without contacts.
+  std::string contact_runs(const std::vector<std::pair<std::size_t, std::size_t>>& pairs,
+                           const std::vector<double>& radii = {}) const {
+    std::vector<std::size_t> at;
+    for (const auto& p : pairs)
+      for (const auto& e : contact_events(p.first, p.second, pair_radius(p, radii))) at.push_back(e.frame);
+    std::sort(at.begin(), at.end());
+    at.erase(std::unique(at.begin(), at.end()), at.end());
+    std::string runs;
+    for (std::size_t i = 0; i < at.size(); ++i) {
+      if (i == 0 || at[i] != at[i - 1] + 1) runs += (runs.empty() ? "" : ", ") + std::to_string(at[i]);
+      if (i + 1 == at.size() || at[i + 1] != at[i] + 1) runs += "-" + std::to_string(at[i] + 1);
+    }
+    return runs.empty() ? "none" : runs;
   }
 
   /// Minimum over frames of topocoords::chain_distance(chain a, chain b); +inf without frames
