@@ -9,7 +9,8 @@
 // The clip is read from examples/data/ (TOPOCOORDS_EXAMPLES_DATA_DIR, set by examples/CMakeLists.txt).
 //   full_nelson --quiet         only the RESULT line
 //
-// The scene (examples/common/full_nelson_scene.hpp, shared with bench_step's full_nelson row):
+// The scene (examples/common/full_nelson_scene.hpp, shared with bench_step's full_nelson row; the
+// authoring and the topology motion are its full_nelson_keyframes and full_nelson_topology):
 // the attacker is the library's humanoid (its arms move: 16 coordinates; trunk and legs frozen),
 // the defender the clip scaled to 0.85, 0.32 m in front; paths attacker left arm, right arm,
 // torso, defender head top – left hand, head top – right hand, torso (section 4.1's paths).
@@ -73,112 +74,14 @@ using P3 = Eigen::Matrix3Xd;
 namespace ex = topocoords_examples;
 using Pairs = std::vector<std::pair<std::size_t, std::size_t>>;
 
-/// The tracked pairs: attacker arm (0 left, 1 right) with defender path (3 head-left hand,
-/// 4 head-right hand).
-const Pairs kTracked = {{0, 3}, {0, 4}, {1, 3}, {1, 4}, {0, 5}, {1, 5}};
+const Pairs kTracked = ex::full_nelson_tracked();
 const char* const kTrackedNames[] = {"AL-DL", "AL-DR", "AR-DL", "AR-DR", "AL-DT", "AR-DT"};
-constexpr int kSegmentFrames = 35;  // clip frames between keyframes
-/// Steps per clip frame (the defender linear in between): the synthesis runs at 120 Hz against
-/// the 30 Hz capture, so that a punch moves the defender's hand a few cm per step, not 15.
-constexpr int kSubsteps = 4;
+constexpr int kSegmentFrames = ex::kNelsonSegmentFrames;  // clip frames between keyframes
+constexpr int kSubsteps = ex::kNelsonSubsteps;            // steps per clip frame
 constexpr double kHoldTarget = 0.3;  // a target at least this large is a hold
-/// The guard's margin (authoring and motion): the defender's limbs move up to 7 cm a clip
-/// frame; 4 cm of room, recovered whenever it moves in (GuardSettings::recover = 1), and the
-/// defender's points taken one clip frame ahead when the step is solved, keep every pair apart.
-constexpr double kMargin = 0.04;
-constexpr double kLookahead = 1.0;  // clip frames
+const std::vector<ex::NelsonHold> kHolds = ex::full_nelson_holds();
 
-/// One authored keyframe: its name and its writhe targets (index into kTracked, w); NaN-free.
-struct Hold {
-  const char* name;
-  std::vector<std::pair<std::size_t, double>> targets;
-};
-
-/// K1: the left arm hooks the defender's left arm (a half nelson); K2: both arms (the full
-/// hold); K3: the left arm lets go almost entirely, the right keeps its hook; K4: both hook
-/// deeper; K5: the right lets go (the defender's right arm is punching away), the left holds.
-const std::vector<Hold> kHolds = {
-    {"left hook (half nelson)", {{0, 0.40}}},
-    {"both hooks (full hold)", {{0, 0.40}, {3, -0.40}}},
-    {"left lets go, right holds", {{0, 0.10}, {3, -0.40}}},
-    {"both hook deeper", {{0, 0.50}, {3, -0.50}}},
-    {"the right lets go, the left holds", {{0, 0.40}}},
-};
-
-std::vector<Coords> tracked_coords(const std::vector<P3>& P) {
-  std::vector<Coords> c;
-  for (const auto& p : kTracked) c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
-  return c;
-}
-
-/// The topology-space motion: frame 0 = the rest pose at clip frame 0, then one frame per step
-/// (the attacker after it, the defender at its clip time).
-struct TopologyRun {
-  ex::Motion motion;
-  std::vector<double> clip_time;  // of each recorded frame, in clip frames
-  std::vector<VecX> last_stepped;
-  std::vector<topocoords::SegmentResult<double>> segments;
-  int not_solved = 0, backtracks = 0;
-};
-
-/// The hold of each segment: the four pairs' writhes go linearly from keyframe k - 1's to
-/// keyframe k's (writhe tasks, weight 10: the hold is the twist, where along the arms it sits is
-/// free, so an arm can slide away from a limb the defender moves into it), a soft pull to the
-/// segment's keyframe pose (weight 10 t^2), every other pair guarded.
-TopologyRun run_topology(ex::FullNelsonBody& body, const ex::FullNelsonPartner& partner, const std::vector<VecX>& keys) {
-  ex::FullNelsonStep s(body);
-  s.step.settings().guard.margin = kMargin;
-  s.step.settings().guard.recover = 1.0;  // the defender moves in on its own: step back out
-  std::vector<int> tasks;
-  for (const auto& p : kTracked) {
-    tasks.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 10.0));
-  }
-  for (const auto& p : ex::full_nelson_pairs())
-    if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
-  const int pose = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.0);
-  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
-  std::vector<std::vector<double>> w_key;
-  for (std::size_t k = 0; k < keys.size(); ++k) {
-    body.set_partner(partner.chains(static_cast<Eigen::Index>(k) * kSegmentFrames));
-    std::vector<double> w;
-    for (const auto& c : tracked_coords(body.points(keys[k]))) w.push_back(c.writhe);
-    w_key.push_back(w);
-  }
-  auto points_at = [&](const VecX& q, std::vector<P3>& points) { s.trial_points(q, points); };
-  TopologyRun run;
-  long step = 0;
-  body.set_partner(partner.chains(0));
-  run.motion.add_frame(body.points(keys[0]));
-  run.clip_time.push_back(0);
-  VecX q = keys[0];
-  const int n = kSegmentFrames * kSubsteps;
-  for (std::size_t k = 1; k < keys.size(); ++k) {
-    topocoords::SegmentResult<double> seg;
-    seg.ok = true;
-    for (int f = 1; f <= n; ++f) {
-      ++step;
-      const double t = static_cast<double>(f) / n, clip = static_cast<double>(step) / kSubsteps;
-      body.set_partner(partner.chains_at(clip + kLookahead));  // where the defender will be
-      s.load(q);
-      for (std::size_t p = 0; p < tasks.size(); ++p) s.step.set_writhe_target(tasks[p], (1 - t) * w_key[k - 1][p] + t * w_key[k][p]);
-      s.step.set_weight(pose, 10.0 * t * t);
-      s.step.set_kinematic_rows(pose, I, keys[k] - q);
-      q += s.step.solve(q, points_at);
-      const auto& r = s.step.report();
-      if (r.status != topocoords::StepStatus::Solved) ++run.not_solved, ++seg.failed_steps;
-      run.backtracks += r.backtracks;
-      ++seg.frames;
-      body.set_partner(partner.chains_at(clip));
-      run.motion.add_frame(body.points(q));
-      run.clip_time.push_back(clip);
-    }
-    seg.max_pose_gap = (keys[k] - q).cwiseAbs().maxCoeff();
-    run.last_stepped.push_back(q);
-    seg.q = q;
-    run.segments.push_back(seg);
-  }
-  return run;
-}
+std::vector<Coords> tracked_coords(const std::vector<P3>& P) { return ex::full_nelson_tracked_coords(P); }
 
 std::string fmt(const Coords& c) {
   char buf[64];
@@ -207,50 +110,20 @@ int main(int argc, char** argv) {
   ex::FullNelsonBody body(partner.chains(0));
   const Pairs pairs = ex::full_nelson_pairs();
   const std::vector<double> radii = ex::full_nelson_radii();
-  const VecX q_rest = body.rest_pose();
 
   // ---- authoring: keyframe k against the defender at clip frame 35 k ----
-  ex::FullNelsonStep author(body);
-  std::vector<int> writhe_task;
-  for (const auto& p : kTracked) {
-    const int t = author.step.add_writhe_tracking({{author.chain[p.first], author.chain[p.second]}}, {1.0}, 0.0);
-    author.step.set_writhe_target(t, 0.0);
-    writhe_task.push_back(t);
-  }
-  for (const auto& p : pairs)
-    if (std::find(kTracked.begin(), kTracked.end(), p) == kTracked.end()) author.step.add_guard_pair(author.chain[p.first], author.chain[p.second]);
-  author.step.settings().guard.margin = kMargin;
-  const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
-  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
-  auto load = [&](const VecX& q) {
-    author.load(q);
-    author.step.set_kinematic_rows(rest_task, I, q_rest - q);
-  };
-  auto points_at = [&](const VecX& q, std::vector<P3>& points) { author.trial_points(q, points); };
-  std::vector<VecX> keys = {q_rest};
-  std::vector<topocoords::KeyframeResult<double>> authored;
-  int reached = 0;
-  for (std::size_t k = 0; k < kHolds.size(); ++k) {
-    body.set_partner(partner.chains(static_cast<Eigen::Index>(k + 1) * kSegmentFrames));
-    for (int t : writhe_task) author.step.set_weight(t, 0.0);
-    std::vector<topocoords::KeyframeTarget<double>> t;
-    for (const auto& target : kHolds[k].targets) {
-      author.step.set_weight(writhe_task[target.first], 10.0);
-      t.push_back(topocoords::KeyframeTarget<double>::writhe(writhe_task[target.first], target.second));
-    }
-    authored.push_back(topocoords::make_keyframe(author.step, t, q_rest, load,
-                                                 topocoords::KeyframeAuthoringOptions<double>(),
-                                                 [](int, const VecX&) {}, points_at));
-    if (authored.back().status == topocoords::KeyframeStatus::Reached) ++reached;
-    keys.push_back(authored.back().q);
-  }
+  const ex::NelsonPartnerAt captured = [&partner](double t) { return partner.chains_at(t); };
+  const ex::NelsonKeys nelson_keys = ex::full_nelson_keyframes(body, captured, kHolds);
+  const std::vector<VecX>& keys = nelson_keys.q;
+  const std::vector<topocoords::KeyframeResult<double>>& authored = nelson_keys.authored;
+  const int reached = nelson_keys.reached;
 
   // ---- topology-space motion against the captured defender, timed: median of 5 runs ----
   std::vector<double> ms;
-  TopologyRun run;
+  ex::NelsonTopology run;
   for (int r = 0; r < 5; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
-    run = run_topology(body, partner, keys);
+    run = ex::full_nelson_topology(body, captured, keys);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
