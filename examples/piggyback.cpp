@@ -13,7 +13,7 @@
 // The scene (examples/common/piggyback_scene.hpp, shared with a planner comparison): two
 // library humanoids in one q (84 coordinates), the carrier's pelvis fixed at (0, 0, 0.95), the
 // rider's at (-0.25, 0, 1.20), both facing +x. Moving: the carrier's arms, the rider's arms and
-// legs (46 coordinates); trunks, heads, the carrier's legs and the toes are frozen. Paths: each
+// legs (44 coordinates); trunks, heads, the carrier's legs and the toes are frozen. Paths: each
 // arm (shoulder -> hand tip, 0.04 m), the carrier's trunk (pelvis -> neck base) and neck / head
 // (neck base -> head top, 0.09 m), the rider's torso (pelvis -> head top, 0.09 m), the
 // carrier's legs (hip -> toe tip, 0.06 m), the rider's thighs (hip -> knee) and shins (knee ->
@@ -195,7 +195,7 @@ int main(int argc, char** argv) {
 
   if (!opt.quiet) {
     std::printf(
-        "piggyback: Fig. 13c of Ho & Komura 2009 (two humanoids, 84 coordinates, 46 moving; the "
+        "piggyback: Fig. 13c of Ho & Komura 2009 (two humanoids, 84 coordinates, 44 moving; the "
         "rider's "
         "pelvis fixed 0.25 m behind and 0.25 m above the carrier's; 13 paths, 48 pairs)\n\n");
     std::printf(

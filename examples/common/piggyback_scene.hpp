@@ -7,7 +7,7 @@
 //   PiggyScene scene;                  // two humanoids in one q (84) and their 13 paths
 //   scene.points(q)                    // the 13 chains at q (PiggyChain order)
 //   scene.lower_limits(), upper_limits()   // joint limits (84 each)
-//   scene.moving_coordinates()         // the 46 coordinates that move; the others stay at 0
+//   scene.moving_coordinates()         // the 44 coordinates that move; the others stay at 0
 //   piggy_radii(), piggy_pairs()       // capsule radius per chain; the 48 contact pairs
 //   piggy_pair_groups()                // the same pairs in named groups
 //   piggy_holds(), piggy_hold_pairs()  // the hold pairs and the keyframes between which they hold
@@ -223,7 +223,7 @@ struct PiggyScene {
     }
     return m;
   }
-  /// The indices of the coordinates that may move (46), ascending.
+  /// The indices of the coordinates that may move (44: 8 per arm, 6 per rider leg), ascending.
   std::vector<Eigen::Index> moving_coordinates() const {
     std::vector<Eigen::Index> idx;
     const std::vector<bool> m = movable();
