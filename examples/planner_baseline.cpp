@@ -19,6 +19,20 @@
 //                  coordinates), the 16 arm coordinates planned (trunk and legs frozen at the
 //                  keyframes' values, as the topology motion's step limits freeze them); the
 //                  rest pose and the five authored re-holds: 5 queries.
+//   piggyback      examples/common/piggyback_scene.hpp: two humanoids (84 coordinates), the 44
+//                  that move in the example planned (both characters' arms, the rider's legs;
+//                  trunks, heads, the carrier's legs and the toes frozen at 0); the rest pose and
+//                  the four authored keyframes (piggy_keyframes): 4 queries; 48 contact pairs,
+//                  the tangle pairs the five hold pairs (piggy_hold_pairs).
+//   full_nelson    examples/common/full_nelson_scene.hpp without the captured partner: the
+//                  defender frozen at its pose of clip frame 70 (the example's full hold), the
+//                  rest pose and the example's five holds authored against that pose
+//                  (full_nelson_keyframes: writhe targets, guard margin 0.04 m), a hold that is
+//                  not Reached dropped (K4 "both hook deeper": Unreachable, AL-DL w +0.427 for
+//                  +0.50); the attacker's 16 arm coordinates planned; 4 queries; 10 contact
+//                  pairs, the tangle pairs the six tracked arm / defender-path pairs. Its topology
+//                  synthesis is the example's loop (full_nelson_topology) with the defender
+//                  constant.
 //
 // RRT-Connect (OMPL defaults but for what is stated): a RealVectorStateSpace of the planned
 // coordinates, bounds = their joint limits; a state is valid when it is inside the limits and
@@ -83,7 +97,9 @@
 #include "common/chair_motion.hpp"
 #include "common/chair_scene.hpp"
 #include "common/crossing_arms_scene.hpp"
+#include "common/full_nelson_scene.hpp"
 #include "common/motion.hpp"
+#include "common/piggyback_scene.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -192,9 +208,115 @@ PlannerScene chair_scene() {
   return s;
 }
 
-/// The scenes of the comparison. piggyback and full_nelson (without the captured partner) join
-/// here when their scenes exist.
-std::vector<PlannerScene> make_scenes() { return {crossing_arms_scene(), chair_scene()}; }
+PlannerScene piggyback_scene() {
+  auto scene = std::make_shared<ex::PiggyScene>();
+  PlannerScene s;
+  s.name = "piggyback";
+  s.nq = scene->nq();
+  s.lower = scene->lower_limits();
+  s.upper = scene->upper_limits();
+  s.moving = scene->moving_coordinates();  // 46: both characters' arms, the rider's legs
+  const ex::PiggyKeys authored = ex::piggy_keyframes(*scene);
+  s.keyframes = authored.q;
+  s.setup = "rest pose + 4 keyframes authored as piggyback (make_keyframe, one character at a time), " +
+            std::to_string(authored.reached) + "/4 Reached";
+  s.points = [scene](const VecX& q) { return scene->points(q); };
+  s.radii = ex::piggy_radii();
+  s.contact_pairs = ex::piggy_pairs();
+  s.tangle_pairs = ex::piggy_hold_pairs();
+  s.main_pair = {ex::kCarrierLeftArm, ex::kRiderLeftThigh};
+  s.chain_names = ex::piggy_chain_names();
+  const std::vector<VecX> keys = s.keyframes;
+  s.topology_synthesis = [scene, keys](TopologyOutput* out) {
+    const auto t0 = Clock::now();
+    ex::PiggyTopology run = ex::piggy_topology(*scene, keys);
+    const double ms = ms_since(t0);
+    if (out != nullptr) {
+      out->motion = std::move(run.motion);
+      out->query = std::move(run.segment);
+    }
+    return ms;
+  };
+  return s;
+}
+
+/// The clip frame of the frozen defender: the full hold (K2 of the example, clip frame 70).
+constexpr Eigen::Index kNelsonFrozenFrame = 70;
+
+/// full_nelson without the captured partner: the defender frozen at its pose of clip frame 70
+/// (the example's full hold), every keyframe authored against it (the example's holds), the
+/// attacker's 16 arm coordinates planned. Empty name if the clip cannot be read.
+PlannerScene full_nelson_scene() {
+  PlannerScene s;
+  ex::FullNelsonPartner partner;
+  std::string error;
+  if (!partner.load(std::string(TOPOCOORDS_EXAMPLES_DATA_DIR) + "/cmu_002_05_excerpt.bvh", error) ||
+      partner.frames() <= kNelsonFrozenFrame) {
+    std::fprintf(stderr, "planner_baseline: full_nelson: %s\n", error.empty() ? "clip too short" : error.c_str());
+    return s;
+  }
+  const std::vector<Eigen::Matrix3Xd> frozen = partner.chains(kNelsonFrozenFrame);
+  const ex::NelsonPartnerAt partner_at = [frozen](double) { return frozen; };
+  auto body = std::make_shared<ex::FullNelsonBody>(frozen);
+  s.name = "full_nelson";
+  s.nq = body->nq();
+  s.lower = body->tree.lower_limits();
+  s.upper = body->tree.upper_limits();
+  // The arms: FullNelsonStep freezes every coordinate before the left clavicle and from the left hip.
+  for (Eigen::Index i = body->coordinate("l_clavicle", 0); i < body->coordinate("l_hip", 0); ++i)
+    s.moving.push_back(i);
+  const ex::NelsonKeys authored = ex::full_nelson_keyframes(*body, partner_at);
+  const std::vector<ex::NelsonHold> holds = ex::full_nelson_holds();
+  // A hold the frozen pose does not let make_keyframe reach is dropped (its query with it): the
+  // keyframes are the rest pose and the Reached holds.
+  std::string missed;
+  s.keyframes = {authored.q[0]};
+  for (std::size_t k = 0; k < authored.authored.size(); ++k) {
+    const auto& a = authored.authored[k];
+    if (a.status == topocoords::KeyframeStatus::Reached) {
+      s.keyframes.push_back(authored.q[k + 1]);
+      continue;
+    }
+    char one[160];
+    std::snprintf(one, sizeof one, "; K%zu %s dropped: %s, max error %.2f bars (target %zu: w %+.3f for %+.2f)", k + 1,
+                  holds[k].name, topocoords::to_string(a.status), a.max_error, static_cast<std::size_t>(a.worst_target),
+                  a.worst_target >= 0 ? a.reached[static_cast<std::size_t>(a.worst_target)].writhe : 0.0,
+                  a.worst_target >= 0 ? holds[k].targets[static_cast<std::size_t>(a.worst_target)].second : 0.0);
+    missed += one;
+  }
+  s.setup = "defender frozen at clip frame 70; rest pose + the 5 holds authored as full_nelson against it "
+            "(make_keyframe), " + std::to_string(authored.reached) + "/5 Reached" + missed;
+  body->set_partner(frozen);
+  s.points = [body](const VecX& q) { return body->points(q); };
+  s.radii = ex::full_nelson_radii();
+  s.contact_pairs = ex::full_nelson_pairs();
+  s.tangle_pairs = ex::full_nelson_tracked();
+  s.main_pair = {0, 3};  // attacker left arm, defender head-left hand
+  s.chain_names = body->names;
+  const std::vector<VecX> keys = s.keyframes;
+  s.topology_synthesis = [body, partner_at, keys](TopologyOutput* out) {
+    const auto t0 = Clock::now();
+    ex::NelsonTopology run = ex::full_nelson_topology(*body, partner_at, keys);
+    const double ms = ms_since(t0);
+    if (out != nullptr) {
+      out->motion = std::move(run.motion);
+      out->query = std::move(run.segment);
+    }
+    return ms;
+  };
+  return s;
+}
+
+/// The scenes of the comparison (full_nelson left out if its clip cannot be read).
+std::vector<PlannerScene> make_scenes() {
+  std::vector<PlannerScene> scenes;
+  scenes.push_back(crossing_arms_scene());
+  scenes.push_back(chair_scene());
+  scenes.push_back(piggyback_scene());
+  PlannerScene fn = full_nelson_scene();
+  if (!fn.name.empty()) scenes.push_back(std::move(fn));
+  return scenes;
+}
 
 /// Validity of a full q: inside the limits (the planned coordinates; the frozen ones are the
 /// keyframes') and no contact pair's capsules touching.
