@@ -471,6 +471,7 @@ struct SeedResult {
   bool solved = false;
   double ms = 0;
   int solved_queries = 0;
+  std::vector<double> query_ms;  // per query attempted
   long checks = 0;
   std::size_t waypoints = 0, frames = 0;
   double length = 0;
@@ -535,6 +536,7 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
       const QueryResult q =
           plan_query(s, s.keyframes[k], s.keyframes[k + 1], left_s, resolution, sr.checks, res.range);
       sr.ms += q.ms;
+      sr.query_ms.push_back(q.ms);
       all = q.solved && sr.ms <= cap_s * 1000;
       if (q.solved) {
         ++sr.solved_queries;
@@ -563,6 +565,8 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
                     sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion,
                     s.chain_names[s.tangle_pairs[sr.tangle.worst].first].c_str(),
                     s.chain_names[s.tangle_pairs[sr.tangle.worst].second].c_str(), sr.tangle.worst_query + 1);
+      std::printf("; ms per query:");
+      for (double t : sr.query_ms) std::printf(" %.1f", t);
       std::printf("\n");
       std::fflush(stdout);
     }
