@@ -6,7 +6,8 @@
 //   full_nelson                 the table and the RESULT line
 //   full_nelson --svg PATH      also a picture of the motion
 //   full_nelson --frames PATH   also the motion as CSV "frame,chain,point,x,y,z" with a sidecar
-// The clip is read from examples/data/ (TOPOCOORDS_EXAMPLES_DATA_DIR, set by examples/CMakeLists.txt).
+// The clip is read from examples/data/ (TOPOCOORDS_EXAMPLES_DATA_DIR, set by
+// examples/CMakeLists.txt).
 //   full_nelson --quiet         only the RESULT line
 //
 // The scene (examples/common/full_nelson_scene.hpp, shared with bench_step's full_nelson row; the
@@ -65,7 +66,6 @@
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
 
-
 namespace {
 
 using Coords = topocoords::TopologyCoordinates<double>;
@@ -78,14 +78,17 @@ const Pairs kTracked = ex::full_nelson_tracked();
 const char* const kTrackedNames[] = {"AL-DL", "AL-DR", "AR-DL", "AR-DR", "AL-DT", "AR-DT"};
 constexpr int kSegmentFrames = ex::kNelsonSegmentFrames;  // clip frames between keyframes
 constexpr int kSubsteps = ex::kNelsonSubsteps;            // steps per clip frame
-constexpr double kHoldTarget = 0.3;  // a target at least this large is a hold
+constexpr double kHoldTarget = 0.3;                       // a target at least this large is a hold
 const std::vector<ex::NelsonHold> kHolds = ex::full_nelson_holds();
 
-std::vector<Coords> tracked_coords(const std::vector<P3>& P) { return ex::full_nelson_tracked_coords(P); }
+std::vector<Coords> tracked_coords(const std::vector<P3>& P) {
+  return ex::full_nelson_tracked_coords(P);
+}
 
 std::string fmt(const Coords& c) {
   char buf[64];
-  std::snprintf(buf, sizeof buf, "%+6.3f %+6.3f (%+5.2f,%+5.2f)", c.writhe, c.density, c.center(0), c.center(1));
+  std::snprintf(buf, sizeof buf, "%+6.3f %+6.3f (%+5.2f,%+5.2f)", c.writhe, c.density, c.center(0),
+                c.center(1));
   return buf;
 }
 
@@ -103,8 +106,8 @@ int main(int argc, char** argv) {
   }
   const Eigen::Index needed = static_cast<Eigen::Index>(kHolds.size()) * kSegmentFrames + 1;
   if (partner.frames() < needed) {
-    std::fprintf(stderr, "full_nelson: the clip has %ld frames, %ld needed\n", static_cast<long>(partner.frames()),
-                 static_cast<long>(needed));
+    std::fprintf(stderr, "full_nelson: the clip has %ld frames, %ld needed\n",
+                 static_cast<long>(partner.frames()), static_cast<long>(needed));
     return 1;
   }
   ex::FullNelsonBody body(partner.chains(0));
@@ -124,7 +127,8 @@ int main(int argc, char** argv) {
   for (int r = 0; r < 5; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     run = ex::full_nelson_topology(body, captured, keys);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   const double synthesis_ms = ms[2];
@@ -140,10 +144,15 @@ int main(int argc, char** argv) {
     want_key.push_back(tracked_coords(body.points(keys[k + 1])));
     at_key.push_back(tracked_coords(body.points(run.last_stepped[k])));
     for (std::size_t p = 0; p < kTracked.size(); ++p) {
-      max_keyframe_error = std::max(max_keyframe_error, std::abs(at_key[k][p].writhe - want_key[k][p].writhe));
-      if (std::abs(want_key[k][p].writhe) < 0.1) continue;  // no twist axis: density and centre say nothing
-      max_density_error = std::max(max_density_error, std::abs(topocoords::density_difference(at_key[k][p].density, want_key[k][p].density)));
-      max_center_error = std::max(max_center_error, (at_key[k][p].center - want_key[k][p].center).cwiseAbs().maxCoeff());
+      max_keyframe_error =
+          std::max(max_keyframe_error, std::abs(at_key[k][p].writhe - want_key[k][p].writhe));
+      if (std::abs(want_key[k][p].writhe) < 0.1)
+        continue;  // no twist axis: density and centre say nothing
+      max_density_error = std::max(
+          max_density_error,
+          std::abs(topocoords::density_difference(at_key[k][p].density, want_key[k][p].density)));
+      max_center_error = std::max(
+          max_center_error, (at_key[k][p].center - want_key[k][p].center).cwiseAbs().maxCoeff());
     }
   }
   // hold_writhe_min: over the segments whose two keyframes both hold the pair
@@ -155,21 +164,29 @@ int main(int argc, char** argv) {
   };
   double hold_writhe_min = std::numeric_limits<double>::infinity();
   for (std::size_t f = 1; f < topo.frames(); ++f) {
-    const auto seg = std::min<std::size_t>(static_cast<std::size_t>(std::max(0.0, std::ceil(run.clip_time[f]) - 1) / kSegmentFrames),
-                                           kHolds.size() - 1);
+    const auto seg = std::min<std::size_t>(
+        static_cast<std::size_t>(std::max(0.0, std::ceil(run.clip_time[f]) - 1) / kSegmentFrames),
+        kHolds.size() - 1);
     for (std::size_t p = 0; p < kTracked.size(); ++p) {
-      if (std::abs(target_of(seg, p)) < kHoldTarget || std::abs(target_of(seg + 1, p)) < kHoldTarget) continue;
-      const double w = topocoords::writhe(topo.chain(f, kTracked[p].first), topo.chain(f, kTracked[p].second));
+      if (std::abs(target_of(seg, p)) < kHoldTarget ||
+          std::abs(target_of(seg + 1, p)) < kHoldTarget)
+        continue;
+      const double w =
+          topocoords::writhe(topo.chain(f, kTracked[p].first), topo.chain(f, kTracked[p].second));
       hold_writhe_min = std::min(hold_writhe_min, std::abs(w));
     }
   }
 
   if (!opt.quiet) {
-    std::printf("full_nelson: Fig. 12, 13b of Ho & Komura 2009 (attacker: the humanoid, arms moving; defender: "
-                "captured, CMU subject 2 trial 5, %ld frames at 30 fps, scaled 0.85; capsules %.2f / %.2f m)\n\n",
-                static_cast<long>(partner.frames()), ex::kNelsonArmRadius, ex::kNelsonTorsoRadius);
-    std::printf("keyframe                        clip frame  targets                    status     frames  "
-                "w AL-DL  w AL-DR  w AR-DL  w AR-DR  w AL-DT  w AR-DT\n");
+    std::printf(
+        "full_nelson: Fig. 12, 13b of Ho & Komura 2009 (attacker: the humanoid, arms moving; "
+        "defender: "
+        "captured, CMU subject 2 trial 5, %ld frames at 30 fps, scaled 0.85; capsules %.2f / %.2f "
+        "m)\n\n",
+        static_cast<long>(partner.frames()), ex::kNelsonArmRadius, ex::kNelsonTorsoRadius);
+    std::printf(
+        "keyframe                        clip frame  targets                    status     frames  "
+        "w AL-DL  w AL-DR  w AR-DL  w AR-DR  w AL-DT  w AR-DT\n");
     for (std::size_t k = 0; k <= authored.size(); ++k) {
       body.set_partner(partner.chains(static_cast<Eigen::Index>(k) * kSegmentFrames));
       const auto c = tracked_coords(body.points(keys[k]));
@@ -180,42 +197,57 @@ int main(int argc, char** argv) {
           std::snprintf(one, sizeof one, "%s %+.2f  ", kTrackedNames[t.first], t.second);
           tw += one;
         }
-      std::printf("%zu %-30s %5zu     %-26s %-10s %6s  %+6.3f   %+6.3f   %+6.3f   %+6.3f   %+6.3f   %+6.3f\n", k,
-                  k == 0 ? "rest (arms down, behind)" : kHolds[k - 1].name, k * static_cast<std::size_t>(kSegmentFrames),
-                  tw.c_str(), k == 0 ? "" : topocoords::to_string(authored[k - 1].status),
-                  k == 0 ? "" : std::to_string(authored[k - 1].frames).c_str(), c[0].writhe, c[1].writhe, c[2].writhe,
-                  c[3].writhe, c[4].writhe, c[5].writhe);
+      std::printf(
+          "%zu %-30s %5zu     %-26s %-10s %6s  %+6.3f   %+6.3f   %+6.3f   %+6.3f   %+6.3f   "
+          "%+6.3f\n",
+          k, k == 0 ? "rest (arms down, behind)" : kHolds[k - 1].name,
+          k * static_cast<std::size_t>(kSegmentFrames), tw.c_str(),
+          k == 0 ? "" : topocoords::to_string(authored[k - 1].status),
+          k == 0 ? "" : std::to_string(authored[k - 1].frames).c_str(), c[0].writhe, c[1].writhe,
+          c[2].writhe, c[3].writhe, c[4].writhe, c[5].writhe);
     }
-    std::printf("\nat each keyframe's last stepped frame of the topology motion (w d c; target = the keyframe's):\n");
+    std::printf(
+        "\nat each keyframe's last stepped frame of the topology motion (w d c; target = the "
+        "keyframe's):\n");
     for (std::size_t k = 0; k < at_key.size(); ++k)
       for (std::size_t p = 0; p < kTracked.size(); ++p)
         if (std::abs(want_key[k][p].writhe) >= 0.1)
-          std::printf("  K%zu %s  %s   target %s\n", k + 1, kTrackedNames[p], fmt(at_key[k][p]).c_str(), fmt(want_key[k][p]).c_str());
+          std::printf("  K%zu %s  %s   target %s\n", k + 1, kTrackedNames[p],
+                      fmt(at_key[k][p]).c_str(), fmt(want_key[k][p]).c_str());
     const Pairs attacker(pairs.begin(), pairs.begin() + 3), across(pairs.begin() + 3, pairs.end());
-    std::printf("\n%zu frames (%zu steps, %d per clip frame); contacts: attacker with itself %d, "
-                "with the defender %d; min clearance %+.4f m; %d steps not Solved, %d backtracks\n",
-                topo.frames(), topo.frames() - 1, kSubsteps, topo.count_contacts(attacker, radii),
-                topo.count_contacts(across, radii), min_distance, run.not_solved, run.backtracks);
+    std::printf(
+        "\n%zu frames (%zu steps, %d per clip frame); contacts: attacker with itself %d, "
+        "with the defender %d; min clearance %+.4f m; %d steps not Solved, %d backtracks\n",
+        topo.frames(), topo.frames() - 1, kSubsteps, topo.count_contacts(attacker, radii),
+        topo.count_contacts(across, radii), min_distance, run.not_solved, run.backtracks);
     for (std::size_t k = 0; k < run.segments.size(); ++k)
-      std::printf("  segment %zu: %d steps, |q - q_k|_inf at its end %.1e rad\n", k + 1, run.segments[k].frames,
-                  run.segments[k].max_pose_gap);
-    std::printf("keyframe errors (bars: writhe 0.05): writhe %.4f; of the held pairs (|w_k| >= 0.1): density %.4f rad, "
-                "centre %.3f segments; hold writhe >= %.3f; synthesis %.1f ms (median of 5)\n",
-                max_keyframe_error, max_density_error, max_center_error, hold_writhe_min, synthesis_ms);
+      std::printf("  segment %zu: %d steps, |q - q_k|_inf at its end %.1e rad\n", k + 1,
+                  run.segments[k].frames, run.segments[k].max_pose_gap);
+    std::printf(
+        "keyframe errors (bars: writhe 0.05): writhe %.4f; of the held pairs (|w_k| >= 0.1): "
+        "density %.4f rad, "
+        "centre %.3f segments; hold writhe >= %.3f; synthesis %.1f ms (median of 5)\n",
+        max_keyframe_error, max_density_error, max_center_error, hold_writhe_min, synthesis_ms);
   }
   if (!opt.frames_path.empty()) {
-    ex::SidecarInfo info = ex::sidecar_for(topo, "full_nelson: topology-space holds against a captured defender",
-                                           body.names, kTracked, std::vector<bool>(6, false));
+    ex::SidecarInfo info =
+        ex::sidecar_for(topo, "full_nelson: topology-space holds against a captured defender",
+                        body.names, kTracked, std::vector<bool>(6, false));
     info.radii = radii;
     if (!ex::write_motion(opt.frames_path, topo, info)) return 1;
     if (!opt.quiet) std::printf("wrote %s (and its .json)\n", opt.frames_path.c_str());
   }
   if (!opt.svg_path.empty()) {
     ex::SvgOptions so;
-    so.title = "Full Nelson: holds authored in topology space, kept against a captured defender (Ho & Komura 2009, Fig. 12, 13b)";
+    so.title =
+        "Full Nelson: holds authored in topology space, kept against a captured defender (Ho & "
+        "Komura 2009, Fig. 12, 13b)";
     char sub[200];
-    std::snprintf(sub, sizeof sub, "rest -> left hook -> both hooks -> left lets go -> both deeper -> the right lets go; the "
-                  "defender punches (CMU 02_05). %d swept contacts.", contacts);
+    std::snprintf(
+        sub, sizeof sub,
+        "rest -> left hook -> both hooks -> left lets go -> both deeper -> the right lets go; the "
+        "defender punches (CMU 02_05). %d swept contacts.",
+        contacts);
     so.subtitle = sub;
     std::vector<std::size_t> shown = {0};
     std::size_t at = 0;
@@ -224,7 +256,9 @@ int main(int argc, char** argv) {
       shown.push_back(at);
     }
     so.row_frames = {shown};
-    so.row_titles = {"from behind and above the attacker: rest, then each segment's last frame (the defender as captured then)"};
+    so.row_titles = {
+        "from behind and above the attacker: rest, then each segment's last frame (the defender as "
+        "captured then)"};
     so.chain_names = body.names;
     so.view = ex::view_from(35, -150);
     if (!ex::svg_motions({&topo}, so).write(opt.svg_path)) {
@@ -234,8 +268,10 @@ int main(int argc, char** argv) {
     if (!opt.quiet) std::printf("wrote %s\n", opt.svg_path.c_str());
   }
   const bool ok = reached == 5 && contacts == 0 && max_keyframe_error <= 0.05;
-  std::printf("RESULT full_nelson keyframes=5 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f contacts=%d "
-              "min_distance=%.4f synthesis_ms=%.1f partner=captured\n",
-              reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms);
+  std::printf(
+      "RESULT full_nelson keyframes=5 reached=%d max_keyframe_error=%.4f hold_writhe_min=%.3f "
+      "contacts=%d "
+      "min_distance=%.4f synthesis_ms=%.1f partner=captured\n",
+      reached, max_keyframe_error, hold_writhe_min, contacts, min_distance, synthesis_ms);
   return ok ? 0 : 1;
 }

@@ -127,14 +127,14 @@ struct TopologyOutput {
 struct PlannerScene {
   std::string name;
   Eigen::Index nq = 0;
-  VecX lower, upper;                  // joint limits, nq each
-  std::vector<Eigen::Index> moving;   // the planned coordinates; the others stay at the keyframe's
-  std::vector<VecX> keyframes;        // nq each; one query per consecutive pair
+  VecX lower, upper;                 // joint limits, nq each
+  std::vector<Eigen::Index> moving;  // the planned coordinates; the others stay at the keyframe's
+  std::vector<VecX> keyframes;       // nq each; one query per consecutive pair
   /// The scene's chains at q (every chain the contact and tangle pairs name).
   std::function<std::vector<Eigen::Matrix3Xd>(const VecX&)> points;
-  std::vector<double> radii;          // one capsule radius per chain
-  Pairs contact_pairs;                // validity: these pairs' capsules never touch
-  Pairs tangle_pairs;                 // the pairs whose writhe the tangle measure follows
+  std::vector<double> radii;  // one capsule radius per chain
+  Pairs contact_pairs;        // validity: these pairs' capsules never touch
+  Pairs tangle_pairs;         // the pairs whose writhe the tangle measure follows
   std::pair<std::size_t, std::size_t> main_pair;  // the pair whose midpoint writhe is printed
   std::vector<std::string> chain_names;
   std::string setup;  // how the keyframes were made (printed)
@@ -185,13 +185,13 @@ PlannerScene chair_scene() {
     s.moving.push_back(i);
   const ex::ChairKeyframes authored = ex::author_chair_keyframes(*body);
   s.keyframes = authored.q;
-  s.setup = "rest pose + 5 keyframes authored as chair (make_keyframe), " + std::to_string(authored.reached) +
-            "/5 Reached";
+  s.setup = "rest pose + 5 keyframes authored as chair (make_keyframe), " +
+            std::to_string(authored.reached) + "/5 Reached";
   s.points = [body](const VecX& q) { return body->points(q); };
   s.radii = ex::chair_radii(body->num_pipes());
   s.contact_pairs = ex::chair_pairs(body->num_pipes());
   s.tangle_pairs.assign(s.contact_pairs.begin() + 3, s.contact_pairs.end());  // arm-pipe
-  s.main_pair = {0, 3 + static_cast<std::size_t>(ex::kChairRailTop)};          // left arm, top rail
+  s.main_pair = {0, 3 + static_cast<std::size_t>(ex::kChairRailTop)};         // left arm, top rail
   s.chain_names = body->names;
   const std::vector<VecX> keys = s.keyframes;
   const Pairs pairs = s.contact_pairs;
@@ -218,8 +218,9 @@ PlannerScene piggyback_scene() {
   s.moving = scene->moving_coordinates();  // 46: both characters' arms, the rider's legs
   const ex::PiggyKeys authored = ex::piggy_keyframes(*scene);
   s.keyframes = authored.q;
-  s.setup = "rest pose + 4 keyframes authored as piggyback (make_keyframe, one character at a time), " +
-            std::to_string(authored.reached) + "/4 Reached";
+  s.setup =
+      "rest pose + 4 keyframes authored as piggyback (make_keyframe, one character at a time), " +
+      std::to_string(authored.reached) + "/4 Reached";
   s.points = [scene](const VecX& q) { return scene->points(q); };
   s.radii = ex::piggy_radii();
   s.contact_pairs = ex::piggy_pairs();
@@ -252,7 +253,8 @@ PlannerScene full_nelson_scene() {
   std::string error;
   if (!partner.load(std::string(TOPOCOORDS_EXAMPLES_DATA_DIR) + "/cmu_002_05_excerpt.bvh", error) ||
       partner.frames() <= kNelsonFrozenFrame) {
-    std::fprintf(stderr, "planner_baseline: full_nelson: %s\n", error.empty() ? "clip too short" : error.c_str());
+    std::fprintf(stderr, "planner_baseline: full_nelson: %s\n",
+                 error.empty() ? "clip too short" : error.c_str());
     return s;
   }
   const std::vector<Eigen::Matrix3Xd> frozen = partner.chains(kNelsonFrozenFrame);
@@ -262,7 +264,8 @@ PlannerScene full_nelson_scene() {
   s.nq = body->nq();
   s.lower = body->tree.lower_limits();
   s.upper = body->tree.upper_limits();
-  // The arms: FullNelsonStep freezes every coordinate before the left clavicle and from the left hip.
+  // The arms: FullNelsonStep freezes every coordinate before the left clavicle and from the left
+  // hip.
   for (Eigen::Index i = body->coordinate("l_clavicle", 0); i < body->coordinate("l_hip", 0); ++i)
     s.moving.push_back(i);
   const ex::NelsonKeys authored = ex::full_nelson_keyframes(*body, partner_at);
@@ -278,14 +281,21 @@ PlannerScene full_nelson_scene() {
       continue;
     }
     char one[160];
-    std::snprintf(one, sizeof one, "; K%zu %s dropped: %s, max error %.2f bars (target %zu: w %+.3f for %+.2f)", k + 1,
-                  holds[k].name, topocoords::to_string(a.status), a.max_error, static_cast<std::size_t>(a.worst_target),
-                  a.worst_target >= 0 ? a.reached[static_cast<std::size_t>(a.worst_target)].writhe : 0.0,
-                  a.worst_target >= 0 ? holds[k].targets[static_cast<std::size_t>(a.worst_target)].second : 0.0);
+    std::snprintf(
+        one, sizeof one,
+        "; K%zu %s dropped: %s, max error %.2f bars (target %zu: w %+.3f for %+.2f)", k + 1,
+        holds[k].name, topocoords::to_string(a.status), a.max_error,
+        static_cast<std::size_t>(a.worst_target),
+        a.worst_target >= 0 ? a.reached[static_cast<std::size_t>(a.worst_target)].writhe : 0.0,
+        a.worst_target >= 0 ? holds[k].targets[static_cast<std::size_t>(a.worst_target)].second
+                            : 0.0);
     missed += one;
   }
-  s.setup = "defender frozen at clip frame 70; rest pose + the 5 holds authored as full_nelson against it "
-            "(make_keyframe), " + std::to_string(authored.reached) + "/5 Reached" + missed;
+  s.setup =
+      "defender frozen at clip frame 70; rest pose + the 5 holds authored as full_nelson against "
+      "it "
+      "(make_keyframe), " +
+      std::to_string(authored.reached) + "/5 Reached" + missed;
   body->set_partner(frozen);
   s.points = [body](const VecX& q) { return body->points(q); };
   s.radii = ex::full_nelson_radii();
@@ -379,7 +389,9 @@ QueryResult plan_query(const PlannerScene& s, const VecX& qa, const VecX& qb, do
   if (r.solved) {
     const auto& path = *pdef->getSolutionPath()->as<og::PathGeometric>();
     for (std::size_t k = 0; k < path.getStateCount(); ++k) {
-      const double* x = path.getState(static_cast<unsigned>(k))->as<ob::RealVectorStateSpace::StateType>()->values;
+      const double* x = path.getState(static_cast<unsigned>(k))
+                            ->as<ob::RealVectorStateSpace::StateType>()
+                            ->values;
       VecX w = qa;
       for (unsigned i = 0; i < dim; ++i) w(s.moving[i]) = x[i];
       r.waypoints.push_back(w);
@@ -431,7 +443,8 @@ Tangle tangle(const PlannerScene& s, const ex::Motion& m, const std::vector<int>
   std::vector<std::vector<double>> kw(nk);
   for (std::size_t k = 0; k < nk; ++k) {
     const auto P = s.points(s.keyframes[k]);
-    for (const auto& p : s.tangle_pairs) kw[k].push_back(topocoords::writhe(P[p.first], P[p.second]));
+    for (const auto& p : s.tangle_pairs)
+      kw[k].push_back(topocoords::writhe(P[p.first], P[p.second]));
   }
   Tangle t;
   t.mid_w.assign(nk - 1, std::numeric_limits<double>::quiet_NaN());
@@ -499,7 +512,8 @@ double median(std::vector<double> v) {
   return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double resolution, bool quiet) {
+SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double resolution,
+                      bool quiet) {
   SceneResult res;
   for (const VecX& k : s.keyframes) res.keyframes_valid = res.keyframes_valid && valid_q(s, k);
   for (std::size_t k = 0; k + 1 < s.keyframes.size(); ++k) {
@@ -533,8 +547,8 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
         all = false;
         break;
       }
-      const QueryResult q =
-          plan_query(s, s.keyframes[k], s.keyframes[k + 1], left_s, resolution, sr.checks, res.range);
+      const QueryResult q = plan_query(s, s.keyframes[k], s.keyframes[k + 1], left_s, resolution,
+                                       sr.checks, res.range);
       sr.ms += q.ms;
       sr.query_ms.push_back(q.ms);
       all = q.solved && sr.ms <= cap_s * 1000;
@@ -557,14 +571,18 @@ SceneResult run_scene(const PlannerScene& s, long seeds, double cap_s, double re
       sr.tangle = tangle(s, d.motion, d.query);
     }
     if (!quiet) {
-      std::printf("  %-14s seed %2ld: %s %d/%zu queries, %9.1f ms, %8ld validity checks", s.name.c_str(), seed,
-                  sr.solved ? "solved" : "FAILED", sr.solved_queries, s.keyframes.size() - 1, sr.ms, sr.checks);
+      std::printf("  %-14s seed %2ld: %s %d/%zu queries, %9.1f ms, %8ld validity checks",
+                  s.name.c_str(), seed, sr.solved ? "solved" : "FAILED", sr.solved_queries,
+                  s.keyframes.size() - 1, sr.ms, sr.checks);
       if (sr.solved)
-        std::printf(", %3zu waypoints, %6.2f rad, %6zu frames drawn, %d swept contacts (min clearance %+.4f m), "
-                    "tangle excursion %.3f (%s / %s, query %zu)",
-                    sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion,
-                    s.chain_names[s.tangle_pairs[sr.tangle.worst].first].c_str(),
-                    s.chain_names[s.tangle_pairs[sr.tangle.worst].second].c_str(), sr.tangle.worst_query + 1);
+        std::printf(
+            ", %3zu waypoints, %6.2f rad, %6zu frames drawn, %d swept contacts (min clearance "
+            "%+.4f m), "
+            "tangle excursion %.3f (%s / %s, query %zu)",
+            sr.waypoints, sr.length, sr.frames, sr.contacts, sr.min_clearance, sr.tangle.excursion,
+            s.chain_names[s.tangle_pairs[sr.tangle.worst].first].c_str(),
+            s.chain_names[s.tangle_pairs[sr.tangle.worst].second].c_str(),
+            sr.tangle.worst_query + 1);
       std::printf("; ms per query:");
       for (double t : sr.query_ms) std::printf(" %.1f", t);
       std::printf("\n");
@@ -596,19 +614,23 @@ int main(int argc, char** argv) {
 
   const std::vector<PlannerScene> scenes = make_scenes();
   if (!opt.quiet)
-    std::printf("planner_baseline: OMPL RRT-Connect in joint space vs topology-space synthesis, the same "
-                "keyframes (Ho & Komura 2009, Fig. 13c: < 2 s vs > 1000 s)\n"
-                "%ld seeds, a %ld s cap per seed (all queries of a scene), motion resolution %.3f rad, no "
-                "path simplification\n\n",
-                seeds, cap, resolution);
+    std::printf(
+        "planner_baseline: OMPL RRT-Connect in joint space vs topology-space synthesis, the same "
+        "keyframes (Ho & Komura 2009, Fig. 13c: < 2 s vs > 1000 s)\n"
+        "%ld seeds, a %ld s cap per seed (all queries of a scene), motion resolution %.3f rad, no "
+        "path simplification\n\n",
+        seeds, cap, resolution);
   std::vector<SceneResult> results;
-  for (const PlannerScene& s : scenes) results.push_back(run_scene(s, seeds, cap_s, resolution, opt.quiet));
+  for (const PlannerScene& s : scenes)
+    results.push_back(run_scene(s, seeds, cap_s, resolution, opt.quiet));
 
   bool ok = true;
   std::vector<std::string> lines;
   if (!opt.quiet) {
-    std::printf("\nscene          planned/nq queries solved  rrt median ms (min .. max)      topology ms    ratio  "
-                "rrt contacts  tangle excursion rrt (max) / topology  preserved\n");
+    std::printf(
+        "\nscene          planned/nq queries solved  rrt median ms (min .. max)      topology ms   "
+        " ratio  "
+        "rrt contacts  tangle excursion rrt (max) / topology  preserved\n");
   }
   for (std::size_t i = 0; i < scenes.size(); ++i) {
     const PlannerScene& s = scenes[i];
@@ -635,45 +657,60 @@ int main(int argc, char** argv) {
     if (!opt.quiet) {
       const double lo = solved > 0 ? *std::min_element(ms.begin(), ms.end()) : 0;
       const double hi = solved > 0 ? *std::max_element(ms.begin(), ms.end()) : 0;
-      std::printf("%-14s %4zu/%-4ld %7zu %3d/%-3ld %10s (%9.1f .. %9.1f) %12.1f %8s  %12d  %14s / %-8.3f  %9d/%d\n",
-                  s.name.c_str(), s.moving.size(), static_cast<long>(s.nq), queries, solved, seeds, med_s, lo, hi,
-                  r.topology_ms, ratio_s, contacts, exc_s, r.topology_tangle.excursion, preserved, solved);
+      std::printf(
+          "%-14s %4zu/%-4ld %7zu %3d/%-3ld %10s (%9.1f .. %9.1f) %12.1f %8s  %12d  %14s / %-8.3f  "
+          "%9d/%d\n",
+          s.name.c_str(), s.moving.size(), static_cast<long>(s.nq), queries, solved, seeds, med_s,
+          lo, hi, r.topology_ms, ratio_s, contacts, exc_s, r.topology_tangle.excursion, preserved,
+          solved);
     }
-    ok = ok && r.keyframes_valid && r.topology_contacts == 0 && r.max_frozen_gap <= kFrozenTolerance;
+    ok =
+        ok && r.keyframes_valid && r.topology_contacts == 0 && r.max_frozen_gap <= kFrozenTolerance;
     char line[512];
     std::snprintf(line, sizeof line,
-                  "RESULT planner_baseline scene=%s rrt_solved=%d/%ld rrt_median_ms=%s topology_ms=%.1f ratio=%s "
-                  "queries=%zu rrt_contacts=%d tangle_preserved=%d/%d rrt_excursion=%s topology_excursion=%.3f "
+                  "RESULT planner_baseline scene=%s rrt_solved=%d/%ld rrt_median_ms=%s "
+                  "topology_ms=%.1f ratio=%s "
+                  "queries=%zu rrt_contacts=%d tangle_preserved=%d/%d rrt_excursion=%s "
+                  "topology_excursion=%.3f "
                   "seeds=%ld cap_s=%ld resolution_rad=%.3f",
-                  s.name.c_str(), solved, seeds, med_s, r.topology_ms, ratio_s, queries, contacts, preserved, solved,
-                  exc_s, r.topology_tangle.excursion, seeds, cap, resolution);
+                  s.name.c_str(), solved, seeds, med_s, r.topology_ms, ratio_s, queries, contacts,
+                  preserved, solved, exc_s, r.topology_tangle.excursion, seeds, cap, resolution);
     lines.push_back(line);
   }
   if (!opt.quiet) {
-    std::printf("\nper scene: RRT-Connect range (OMPL default, 0.2 x maximum extent), keyframes, the topology motion\n");
+    std::printf(
+        "\nper scene: RRT-Connect range (OMPL default, 0.2 x maximum extent), keyframes, the "
+        "topology motion\n");
     for (std::size_t i = 0; i < scenes.size(); ++i) {
       const PlannerScene& s = scenes[i];
       const SceneResult& r = results[i];
-      std::printf("  %-14s range %.3f rad; keyframes %s (limits, %zu contact pairs); frozen coordinates equal "
-                  "across keyframes to %.1e rad: %s\n",
-                  s.name.c_str(), r.range, r.keyframes_valid ? "valid" : "INVALID", s.contact_pairs.size(),
-                  r.max_frozen_gap, r.max_frozen_gap <= kFrozenTolerance ? "yes" : "NO");
+      std::printf(
+          "  %-14s range %.3f rad; keyframes %s (limits, %zu contact pairs); frozen coordinates "
+          "equal "
+          "across keyframes to %.1e rad: %s\n",
+          s.name.c_str(), r.range, r.keyframes_valid ? "valid" : "INVALID", s.contact_pairs.size(),
+          r.max_frozen_gap, r.max_frozen_gap <= kFrozenTolerance ? "yes" : "NO");
       std::vector<double> clear;
       for (const SeedResult& sr : r.seeds)
         if (sr.solved) clear.push_back(sr.min_clearance);
-      std::printf("  %-14s %s; topology motion %zu frames, %d swept contacts, min clearance %+.4f m; rrt min "
-                  "clearance (median over solved seeds) %+.4f m\n",
-                  "", s.setup.c_str(), r.topology_frames, r.topology_contacts, r.topology_min_clearance,
-                  median(clear));
+      std::printf(
+          "  %-14s %s; topology motion %zu frames, %d swept contacts, min clearance %+.4f m; rrt "
+          "min "
+          "clearance (median over solved seeds) %+.4f m\n",
+          "", s.setup.c_str(), r.topology_frames, r.topology_contacts, r.topology_min_clearance,
+          median(clear));
       std::vector<double> var;
       for (const SeedResult& sr : r.seeds)
         if (sr.solved) var.push_back(sr.tangle.variation);
-      std::printf("  %-14s writhe total variation over the %zu tangle pairs: keyframes %.3f, topology %.3f, rrt "
-                  "median %.3f\n",
-                  "", s.tangle_pairs.size(), r.keyframe_variation, r.topology_tangle.variation, median(var));
+      std::printf(
+          "  %-14s writhe total variation over the %zu tangle pairs: keyframes %.3f, topology "
+          "%.3f, rrt "
+          "median %.3f\n",
+          "", s.tangle_pairs.size(), r.keyframe_variation, r.topology_tangle.variation,
+          median(var));
       const auto& p0 = s.main_pair;
-      std::printf("  %-14s midpoint writhe of %s / %s per query: topology", "", s.chain_names[p0.first].c_str(),
-                  s.chain_names[p0.second].c_str());
+      std::printf("  %-14s midpoint writhe of %s / %s per query: topology", "",
+                  s.chain_names[p0.first].c_str(), s.chain_names[p0.second].c_str());
       for (double w : r.topology_tangle.mid_w) std::printf(" %+.3f", w);
       std::printf("; rrt per solved seed:");
       for (const SeedResult& sr : r.seeds)
@@ -685,9 +722,12 @@ int main(int argc, char** argv) {
         }
       std::printf("\n");
     }
-    std::printf("\nRRT-Connect guarantees states collision-free and inside the limits at the resolution (the swept "
-                "check measures between them) and ignores the tangle; the topology-space motion follows the "
-                "keyframes' topology coordinates, contact-free by the step's guard.\n");
+    std::printf(
+        "\nRRT-Connect guarantees states collision-free and inside the limits at the resolution "
+        "(the swept "
+        "check measures between them) and ignores the tangle; the topology-space motion follows "
+        "the "
+        "keyframes' topology coordinates, contact-free by the step's guard.\n");
   }
   for (const std::string& l : lines) std::printf("%s\n", l.c_str());
   return ok ? 0 : 1;

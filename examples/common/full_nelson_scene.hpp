@@ -72,12 +72,12 @@ struct FullNelsonPartner {
     clip = std::move(r.clip);
     bvh_scale(clip, 0.01 * kScale);  // centimetres to metres, and the defender a little smaller
     const std::vector<std::vector<const char*>> names = {
-        {"CC_Base_Head_end", "CC_Base_Head", "CC_Base_NeckTwist01", "CC_Base_L_Clavicle", "CC_Base_L_Upperarm",
-         "CC_Base_L_Forearm", "CC_Base_L_Hand", "CC_Base_L_Hand_end"},
-        {"CC_Base_Head_end", "CC_Base_Head", "CC_Base_NeckTwist01", "CC_Base_R_Clavicle", "CC_Base_R_Upperarm",
-         "CC_Base_R_Forearm", "CC_Base_R_Hand", "CC_Base_R_Hand_end"},
-        {"CC_Base_Hip", "CC_Base_Waist", "CC_Base_Spine01", "CC_Base_Spine02", "CC_Base_NeckTwist01", "CC_Base_Head",
-         "CC_Base_Head_end"}};
+        {"CC_Base_Head_end", "CC_Base_Head", "CC_Base_NeckTwist01", "CC_Base_L_Clavicle",
+         "CC_Base_L_Upperarm", "CC_Base_L_Forearm", "CC_Base_L_Hand", "CC_Base_L_Hand_end"},
+        {"CC_Base_Head_end", "CC_Base_Head", "CC_Base_NeckTwist01", "CC_Base_R_Clavicle",
+         "CC_Base_R_Upperarm", "CC_Base_R_Forearm", "CC_Base_R_Hand", "CC_Base_R_Hand_end"},
+        {"CC_Base_Hip", "CC_Base_Waist", "CC_Base_Spine01", "CC_Base_Spine02",
+         "CC_Base_NeckTwist01", "CC_Base_Head", "CC_Base_Head_end"}};
     path_joints.clear();
     for (const auto& list : names) {
       std::vector<int> joints;
@@ -117,7 +117,8 @@ struct FullNelsonPartner {
     std::vector<Eigen::Matrix3Xd> out;
     for (const auto& joints : path_joints) {
       Eigen::Matrix3Xd C(3, static_cast<Eigen::Index>(joints.size()));
-      for (std::size_t k = 0; k < joints.size(); ++k) C.col(static_cast<Eigen::Index>(k)) = P.col(joints[k]) + shift;
+      for (std::size_t k = 0; k < joints.size(); ++k)
+        C.col(static_cast<Eigen::Index>(k)) = P.col(joints[k]) + shift;
       out.push_back(C);
     }
     return out;
@@ -130,8 +131,9 @@ struct FullNelsonBody {
   topocoords::KinematicTree<double> tree = topocoords::make_humanoid<double>();
   topocoords::Paths<double> paths{tree.num_coordinates()};
   std::vector<int> path;  // chain order above
-  std::vector<std::string> names = {"attacker left arm", "attacker right arm", "attacker torso",
-                                    "defender head-left hand", "defender head-right hand", "defender torso"};
+  std::vector<std::string> names = {"attacker left arm",        "attacker right arm",
+                                    "attacker torso",           "defender head-left hand",
+                                    "defender head-right hand", "defender torso"};
 
   explicit FullNelsonBody(const std::vector<Eigen::Matrix3Xd>& partner) {
     const int m = paths.add_model(tree, 0);
@@ -142,10 +144,13 @@ struct FullNelsonBody {
     for (const Eigen::Matrix3Xd& P : partner) path.push_back(paths.add_object(P));
   }
   Eigen::Index nq() const { return tree.num_coordinates(); }
-  int coordinate(const char* link, int k) const { return tree.joint(tree.find_link(link)).first_coordinate + k; }
+  int coordinate(const char* link, int k) const {
+    return tree.joint(tree.find_link(link)).first_coordinate + k;
+  }
   /// The defender's points of this frame.
   void set_partner(const std::vector<Eigen::Matrix3Xd>& partner) {
-    for (std::size_t k = 0; k < partner.size(); ++k) paths.set_object_points(path[3 + k], partner[k]);
+    for (std::size_t k = 0; k < partner.size(); ++k)
+      paths.set_object_points(path[3 + k], partner[k]);
   }
   /// Every path's points at q (the defender's as last set).
   std::vector<Eigen::Matrix3Xd> points(const Eigen::VectorXd& q) {
@@ -173,7 +178,8 @@ inline std::vector<std::pair<std::size_t, std::size_t>> full_nelson_pairs() {
   return {{0, 1}, {0, 2}, {1, 2}, {0, 3}, {0, 4}, {0, 5}, {1, 3}, {1, 4}, {1, 5}, {2, 5}};
 }
 inline std::vector<double> full_nelson_radii() {
-  return {kNelsonArmRadius, kNelsonArmRadius, kNelsonTorsoRadius, kNelsonArmRadius, kNelsonArmRadius, kNelsonTorsoRadius};
+  return {kNelsonArmRadius, kNelsonArmRadius, kNelsonTorsoRadius,
+          kNelsonArmRadius, kNelsonArmRadius, kNelsonTorsoRadius};
 }
 
 /// A step on the scene: chain k = path k, radii, joint limits, the attacker's trunk and legs
@@ -188,7 +194,8 @@ struct FullNelsonStep {
     const std::vector<double> radii = full_nelson_radii();
     for (std::size_t c = 0; c < chain.size(); ++c) step.set_chain_radius(chain[c], radii[c]);
     step.set_joint_limits(b.tree.lower_limits(), b.tree.upper_limits());
-    Eigen::VectorXd lo = Eigen::VectorXd::Constant(b.nq(), -1e9), hi = Eigen::VectorXd::Constant(b.nq(), 1e9);
+    Eigen::VectorXd lo = Eigen::VectorXd::Constant(b.nq(), -1e9),
+                    hi = Eigen::VectorXd::Constant(b.nq(), 1e9);
     for (Eigen::Index i = 0; i < b.coordinate("l_clavicle", 0); ++i) lo(i) = hi(i) = 0;
     for (Eigen::Index i = b.coordinate("l_hip", 0); i < b.nq(); ++i) lo(i) = hi(i) = 0;
     step.set_step_limits(lo, hi);
@@ -246,7 +253,8 @@ inline std::vector<topocoords::TopologyCoordinates<double>> full_nelson_tracked_
     const std::vector<Eigen::Matrix3Xd>& P) {
   std::vector<topocoords::TopologyCoordinates<double>> c;
   for (const auto& p : full_nelson_tracked())
-    c.push_back(topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
+    c.push_back(
+        topocoords::topology_coordinates(topocoords::writhe_matrix(P[p.first], P[p.second])));
   return c;
 }
 
@@ -261,15 +269,17 @@ struct NelsonKeys {
   int reached = 0;
 };
 
-inline NelsonKeys full_nelson_keyframes(FullNelsonBody& body, const NelsonPartnerAt& partner_at,
-                                        const std::vector<NelsonHold>& holds = full_nelson_holds()) {
+inline NelsonKeys full_nelson_keyframes(
+    FullNelsonBody& body, const NelsonPartnerAt& partner_at,
+    const std::vector<NelsonHold>& holds = full_nelson_holds()) {
   using VecX = Eigen::VectorXd;
   const auto tracked = full_nelson_tracked();
   const VecX q_rest = body.rest_pose();
   FullNelsonStep author(body);
   std::vector<int> writhe_task;
   for (const auto& p : tracked) {
-    const int t = author.step.add_writhe_tracking({{author.chain[p.first], author.chain[p.second]}}, {1.0}, 0.0);
+    const int t = author.step.add_writhe_tracking({{author.chain[p.first], author.chain[p.second]}},
+                                                  {1.0}, 0.0);
     author.step.set_writhe_target(t, 0.0);
     writhe_task.push_back(t);
   }
@@ -277,13 +287,16 @@ inline NelsonKeys full_nelson_keyframes(FullNelsonBody& body, const NelsonPartne
     if (std::find(tracked.begin(), tracked.end(), p) == tracked.end())
       author.step.add_guard_pair(author.chain[p.first], author.chain[p.second]);
   author.step.settings().guard.margin = kNelsonMargin;
-  const int rest_task = author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
+  const int rest_task =
+      author.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.005);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
   auto load = [&](const VecX& q) {
     author.load(q);
     author.step.set_kinematic_rows(rest_task, I, q_rest - q);
   };
-  auto points_at = [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& points) { author.trial_points(q, points); };
+  auto points_at = [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& points) {
+    author.trial_points(q, points);
+  };
   NelsonKeys keys;
   keys.q.push_back(q_rest);
   for (std::size_t k = 0; k < holds.size(); ++k) {
@@ -292,11 +305,12 @@ inline NelsonKeys full_nelson_keyframes(FullNelsonBody& body, const NelsonPartne
     std::vector<topocoords::KeyframeTarget<double>> t;
     for (const auto& target : holds[k].targets) {
       author.step.set_weight(writhe_task[target.first], 10.0);
-      t.push_back(topocoords::KeyframeTarget<double>::writhe(writhe_task[target.first], target.second));
+      t.push_back(
+          topocoords::KeyframeTarget<double>::writhe(writhe_task[target.first], target.second));
     }
-    keys.authored.push_back(topocoords::make_keyframe(author.step, t, q_rest, load,
-                                                      topocoords::KeyframeAuthoringOptions<double>(),
-                                                      [](int, const VecX&) {}, points_at));
+    keys.authored.push_back(topocoords::make_keyframe(
+        author.step, t, q_rest, load, topocoords::KeyframeAuthoringOptions<double>(),
+        [](int, const VecX&) {}, points_at));
     if (keys.authored.back().status == topocoords::KeyframeStatus::Reached) ++keys.reached;
     keys.q.push_back(keys.authored.back().q);
   }
@@ -308,7 +322,7 @@ inline NelsonKeys full_nelson_keyframes(FullNelsonBody& body, const NelsonPartne
 struct NelsonTopology {
   Motion motion;
   std::vector<double> clip_time;  // of each recorded frame, in clip frames
-  std::vector<int> segment;       // per frame f: the segment of the motion from f - 1 to f (frame 0: 0)
+  std::vector<int> segment;  // per frame f: the segment of the motion from f - 1 to f (frame 0: 0)
   std::vector<Eigen::VectorXd> last_stepped;
   std::vector<topocoords::SegmentResult<double>> segments;
   int not_solved = 0, backtracks = 0;
@@ -329,10 +343,12 @@ inline NelsonTopology full_nelson_topology(FullNelsonBody& body, const NelsonPar
   s.step.settings().guard.recover = 1.0;  // the defender moves in on its own: step back out
   std::vector<int> tasks;
   for (const auto& p : tracked) {
-    tasks.push_back(s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 10.0));
+    tasks.push_back(
+        s.step.add_writhe_tracking({{s.chain[p.first], s.chain[p.second]}}, {1.0}, 10.0));
   }
   for (const auto& p : full_nelson_pairs())
-    if (std::find(tracked.begin(), tracked.end(), p) == tracked.end()) s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
+    if (std::find(tracked.begin(), tracked.end(), p) == tracked.end())
+      s.step.add_guard_pair(s.chain[p.first], s.chain[p.second]);
   const int pose = s.step.add_kinematic_rows(body.nq(), topocoords::KinematicMode::Soft, 0.0);
   const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(body.nq(), body.nq());
   std::vector<std::vector<double>> w_key;
@@ -342,7 +358,9 @@ inline NelsonTopology full_nelson_topology(FullNelsonBody& body, const NelsonPar
     for (const auto& c : full_nelson_tracked_coords(body.points(keys[k]))) w.push_back(c.writhe);
     w_key.push_back(w);
   }
-  auto points_at = [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& points) { s.trial_points(q, points); };
+  auto points_at = [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& points) {
+    s.trial_points(q, points);
+  };
   NelsonTopology run;
   long step = 0;
   body.set_partner(partner_at(0.0));
@@ -356,10 +374,12 @@ inline NelsonTopology full_nelson_topology(FullNelsonBody& body, const NelsonPar
     seg.ok = true;
     for (int f = 1; f <= n; ++f) {
       ++step;
-      const double t = static_cast<double>(f) / n, clip = static_cast<double>(step) / kNelsonSubsteps;
+      const double t = static_cast<double>(f) / n,
+                   clip = static_cast<double>(step) / kNelsonSubsteps;
       body.set_partner(partner_at(clip + kNelsonLookahead));  // where the defender will be
       s.load(q);
-      for (std::size_t p = 0; p < tasks.size(); ++p) s.step.set_writhe_target(tasks[p], (1 - t) * w_key[k - 1][p] + t * w_key[k][p]);
+      for (std::size_t p = 0; p < tasks.size(); ++p)
+        s.step.set_writhe_target(tasks[p], (1 - t) * w_key[k - 1][p] + t * w_key[k][p]);
       s.step.set_weight(pose, 10.0 * t * t);
       s.step.set_kinematic_rows(pose, I, keys[k] - q);
       q += s.step.solve(q, points_at);
