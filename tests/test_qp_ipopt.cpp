@@ -524,7 +524,8 @@ TEST_CASE("qp_ipopt: random garbage never throws, never gives a wrong Solved", "
 TEST_CASE("qp_ipopt: max_iterations is Ipopt's max_iter, always honoured", "[qp][ipopt][cap]") {
   std::mt19937_64 rng(808);
   IpoptQpSolver<double> solver;
-  for (int trial = 0; trial < 10; ++trial) {
+  const int trials = sweep_trials(10);
+  for (int trial = 0; trial < trials; ++trial) {
     const auto p = random_qp<double>(rng, iteration_cap_shape(rng, trial));
     const auto full = solver.solve(p);
     REQUIRE(full.status == QpStatus::Solved);
@@ -640,7 +641,8 @@ TEST_CASE("qp_ipopt: the polish corrects an active set read from a rough iterate
   std::mt19937_64 rng(20260101);
   int problems = 0, solved = 0, corrected = 0, changes = 0;
   double worst = 0;
-  for (int trial = 0; trial < 120; ++trial) {
+  const int trials = sweep_trials(120);
+  for (int trial = 0; trial < trials; ++trial) {
     const RandomQpShape shape = random_suite_shape(rng, trial);
     const auto p = random_qp<double>(rng, shape);
     const auto rb = builtin.solve(p);
@@ -666,7 +668,8 @@ TEST_CASE("qp_ipopt: the polish corrects an active set read from a rough iterate
                "[ipopt] polish from a rough iterate (Ipopt tolerances 1e-2): %d problems, %d Solved "
                "(max rel |x - x_builtin| %.2e), %d settled after corrections (%d corrections)\n",
                problems, solved, worst, corrected, changes);
-  CHECK(corrected >= 10);
+  // The full sweep: 24 of 120 settled after corrections, 114 Solved.
+  CHECK(corrected >= std::max(1, problems / 12));
   CHECK(solved >= problems * 8 / 10);
 }
 
