@@ -7,8 +7,9 @@ add_library(topocoords_catch_main OBJECT catch_main.cpp)
 target_link_libraries(topocoords_catch_main PUBLIC Catch2::Catch2 topocoords::topocoords)
 target_compile_features(topocoords_catch_main PUBLIC cxx_std_17)
 # Catch2's runner is not code under test: -O1 (after the build type's flags, so it wins) halves
-# its compile time (21 s at -O3 with gcc 12, 12 s at -O1).
-target_compile_options(topocoords_catch_main PRIVATE -O1)
+# its compile time (21 s at -O3 with gcc 12, 12 s at -O1), and it is not instrumented by the
+# sanitizer preset (clang 14 ASan + UBSan -O1: 38 s; the tests linking it still are).
+target_compile_options(topocoords_catch_main PRIVATE -O1 -fno-sanitize=all)
 
 # Reference arithmetic for the oracles: __float128 through libquadmath where the toolchain has
 # it (gcc and clang on x86-64 Linux), else long double.
