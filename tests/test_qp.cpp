@@ -421,6 +421,125 @@ TEST_CASE("qp: the structured Hessian diag(d) + J'J matches the dense one", "[qp
   }
 }
 
+namespace {
+
+// diag(d) + J'J with J zero on a random set of columns (the step's H: tracking rows touch only
+// the tracked chains' coordinates), 3k > n so that H is factorised densely on the coupled
+// columns; equality rows and bounds on both kinds of column. The same problem with H formed
+// densely is the oracle (that path factorises every column).
+template <class Scalar>
+void check_decoupled_columns_match_dense(std::uint64_t seed, int trials, double tolerance) {
+  using Index = Eigen::Index;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  std::uniform_real_distribution<double> unit(0.5, 2);
+  DualActiveSetSolver<Scalar> solver;
+  int solved = 0, infeasible = 0, decoupled_rows = 0;
+  for (int trial = 0; trial < trials; ++trial) {
+    RandomQpShape shape;
+    shape.n = 3 + static_cast<int>(rng() % 45);
+    shape.mi = static_cast<int>(rng() % 60);
+    shape.me = static_cast<int>(rng() % 4);
+    shape.cond = 10;
+    shape.bounds = trial % 2 == 1;
+    auto p = random_qp<Scalar>(rng, shape);
+    const Index n = shape.n;
+    const Index k =
+        n / 3 + 1 + static_cast<Index>(rng() % static_cast<std::uint64_t>(n));  // 3k > n
+    QpProblem<Scalar> s = p;
+    s.hessian_form = QpHessianForm::DiagonalPlusGram;
+    s.H.resize(0, 0);
+    s.d.resize(n);
+    for (Index i = 0; i < n; ++i) s.d(i) = Scalar(unit(rng));
+    s.J.setZero(k, n);
+    // every column coupled on some trials (the unchanged path), none on others
+    const double coupled_share = trial % 7 == 0 ? 1.0 : trial % 7 == 1 ? 0.0 : unit(rng) / 2.5;
+    for (Index j = 0; j < n; ++j) {
+      if (std::uniform_real_distribution<double>(0, 1)(rng) >= coupled_share) continue;
+      for (Index i = 0; i < k; ++i) s.J(i, j) = Scalar(0.3 * gauss(rng));
+    }
+    // some equality rows only on decoupled columns (their F^-1 column is a scaling)
+    for (Index i = 0; i < s.A.rows(); ++i) {
+      if (trial % 3 != 0) continue;
+      for (Index j = 0; j < n; ++j)
+        if (s.J.col(j).cwiseAbs().maxCoeff() != Scalar(0)) s.A(i, j) = 0;
+      ++decoupled_rows;
+    }
+    if (trial % 5 == 0 && s.C.rows() > 0) {  // a contradiction: infeasible in both
+      s.C.row(0) = s.C.row(0).cwiseAbs() + Eigen::Matrix<Scalar, 1, Eigen::Dynamic>::Ones(n);
+      s.l(0) = Scalar(1e6);
+      s.u(0) = std::numeric_limits<Scalar>::infinity();
+      if (s.has_bounds()) {
+        s.lb.setConstant(-1);
+        s.ub.setConstant(1);
+      } else {
+        s.lb.setConstant(n, -1);
+        s.ub.setConstant(n, 1);
+      }
+    }
+    QpProblem<Scalar> dense = s;
+    dense.hessian_form = QpHessianForm::Dense;
+    dense.H = topocoords::dense_hessian(s);
+    const auto rd = solver.solve(dense);
+    const auto rs = solver.solve(s);
+    CAPTURE(trial, n, k, coupled_share, topocoords::to_string(rd.status),
+            topocoords::to_string(rs.status));
+    REQUIRE(rs.status == rd.status);
+    if (rd.status == QpStatus::Infeasible) {
+      ++infeasible;
+      continue;
+    }
+    REQUIRE(rd.status == QpStatus::Solved);
+    ++solved;
+    const double scale = 1 + static_cast<double>(rd.x.norm());
+    CHECK(static_cast<double>((rs.x - rd.x).template lpNorm<Eigen::Infinity>()) <=
+          tolerance * scale);
+    CHECK(static_cast<double>(relative_kkt(s, rs).worst()) <= tolerance);
+    // warm-started from the dense answer: the same solution
+    QpResult<Scalar> warm = rd;
+    solver.solve_into(s, QpSettings<Scalar>(), warm, QpStart::Warm);
+    REQUIRE(warm.status == QpStatus::Solved);
+    CHECK(static_cast<double>((warm.x - rd.x).template lpNorm<Eigen::Infinity>()) <=
+          tolerance * scale);
+  }
+  CHECK(solved > trials / 2);
+  CHECK(infeasible > 0);
+  CHECK(decoupled_rows > 0);
+}
+
+}  // namespace
+
+TEST_CASE("qp: diag(d) + J'J with columns where J is zero matches the dense H", "[qp]") {
+  SECTION("double") { check_decoupled_columns_match_dense<double>(91, 120, 1e-9); }
+  SECTION("float") { check_decoupled_columns_match_dense<float>(92, 60, 2e-3); }
+  SECTION("long double") { check_decoupled_columns_match_dense<long double>(93, 40, 1e-12); }
+}
+
+TEST_CASE("qp: a near-singular diag(d) on decoupled columns is refused like the dense H", "[qp]") {
+  // H = diag(d) + J'J with J zero on column 0 and d_0 at the singularity floor: the same status
+  // as the dense form (both NumericalFailure), and just above it both Solved.
+  for (const double d0 : {1e-18, 1e-3}) {
+    QpProblem<double> s;
+    const Eigen::Index n = 6;
+    s.hessian_form = QpHessianForm::DiagonalPlusGram;
+    s.g = Eigen::VectorXd::LinSpaced(n, -1, 1);
+    s.d = Eigen::VectorXd::Ones(n);
+    s.d(0) = d0;
+    s.J = Eigen::MatrixXd::Zero(3, n);
+    s.J.rightCols(n - 1) = Eigen::MatrixXd::Ones(3, n - 1) + Eigen::MatrixXd::Identity(3, n - 1);
+    QpProblem<double> dense = s;
+    dense.hessian_form = QpHessianForm::Dense;
+    dense.H = topocoords::dense_hessian(s);
+    const auto rs = topocoords::solve_qp(s);
+    const auto rd = topocoords::solve_qp(dense);
+    CAPTURE(d0);
+    CHECK(rs.status == rd.status);
+    CHECK(rs.status == (d0 < 1e-10 ? QpStatus::NumericalFailure : QpStatus::Solved));
+    if (rs.status == QpStatus::Solved)
+      CHECK((rs.x - rd.x).lpNorm<Eigen::Infinity>() <= 1e-9 * (1 + rd.x.norm()));
+  }
+}
+
 TEST_CASE("qp: float and long double", "[qp]") {
   std::mt19937_64 rng(31);
   DualActiveSetSolver<float> solver_f;

@@ -100,11 +100,15 @@ TEST_CASE("qp: repeated solves of the same size do not allocate", "[qp][alloc]")
     int n, me, mi;
     bool bounds;
     int structured_k;  // -1: dense H
+    int zero_columns;  // leading columns of J that are zero (decoupled); the next frame one more
   };
   // dense H; the low-rank path (3k <= n); H formed from J (3k > n, sizes at which a plain
-  // Eigen product J'J would allocate its packing buffers); the eq. (9) sizes.
-  const Case cases[] = {{60, 4, 100, true, -1}, {42, 2, 64, false, -1}, {50, 3, 80, true, 10},
-                        {30, 2, 50, true, 40},  {150, 2, 100, true, 400}, {288, 6, 400, true, -1}};
+  // Eigen product J'J would allocate its packing buffers); the eq. (9) sizes; the step's H
+  // (human42, two_humans) with J zero on some columns, the count changing between frames.
+  const Case cases[] = {{60, 4, 100, true, -1, 0},   {42, 2, 64, false, -1, 0},
+                        {50, 3, 80, true, 10, 0},    {30, 2, 50, true, 40, 0},
+                        {150, 2, 100, true, 400, 0}, {288, 6, 400, true, -1, 0},
+                        {42, 12, 112, true, 16, 20}, {84, 24, 208, true, 64, 34}};
   for (const Case& cs : cases) {
     RandomQpShape shape;
     shape.n = cs.n;
@@ -116,9 +120,11 @@ TEST_CASE("qp: repeated solves of the same size do not allocate", "[qp][alloc]")
       p.hessian_form = QpHessianForm::DiagonalPlusGram;
       p.d = Eigen::VectorXd::Ones(cs.n);
       p.J = 0.5 * Eigen::MatrixXd::NullaryExpr(cs.structured_k, cs.n, [&]() { return gauss(rng); });
+      p.J.leftCols(cs.zero_columns).setZero();
     }
     auto q = p;  // same sizes, other numbers: the next frame
     for (Eigen::Index i = 0; i < q.g.size(); ++i) q.g(i) += 0.1 * gauss(rng);
+    if (cs.zero_columns > 0) q.J.col(cs.zero_columns).setZero();
 
     DualActiveSetSolver<double> solver;
     QpResult<double> result;
@@ -135,7 +141,7 @@ TEST_CASE("qp: repeated solves of the same size do not allocate", "[qp][alloc]")
       scope.stop();
       counted = scope.total();
     }
-    CAPTURE(cs.n, cs.mi, cs.structured_k, qp_alloc::eigen_heap, qp_alloc::news);
+    CAPTURE(cs.n, cs.mi, cs.structured_k, cs.zero_columns, qp_alloc::eigen_heap, qp_alloc::news);
     CHECK(s1 == QpStatus::Solved);
     CHECK(s2 == QpStatus::Solved);
     CHECK(s3 == QpStatus::Solved);
