@@ -116,6 +116,7 @@ class DualActiveSetSolver {
   Matrix basis_;       // Q (Orthonormal form) or W = F^-1 N (Gram form), n x active_count_
   Matrix triangle_;    // R, upper triangular: F^-1 N = Q R, R'R = N' H^-1 N
   Matrix gram_;        // W'W of the initial block (lower triangle, then its Cholesky factor)
+  std::vector<Index> support_first_, support_end_;  // rows where each column of W can be nonzero
 
   detail::HessianFactor<Scalar> factor_;
 
@@ -319,6 +320,8 @@ class DualActiveSetSolver {
     active_rhs_.resize(n);
     multipliers_.resize(n);
     active_ids_.resize(at(n));
+    support_first_.resize(at(n));
+    support_end_.resize(at(n));
     row_values_.resize(rows_of_c_);
     row_value_path_length_.resize(rows_of_c_);
     live_row_multipliers_.resize(rows_of_c_);
@@ -508,7 +511,7 @@ class DualActiveSetSolver {
     for (Index k = 0; k < count; ++k) load_normal(active_ids_[at(k)], active_signs_(k), W.col(k));
     factor_.apply_inverse_to_columns(W);
     auto G = gram_.topLeftCorner(count, count);
-    detail::gram_lower<Scalar>(W, G);
+    detail::gram_lower_by_support<Scalar>(W, support_first_, support_end_, G);
     if (!detail::cholesky_in_place<Scalar>(G)) return false;
     const Scalar accept = sqrt(sqrt(std::numeric_limits<Scalar>::epsilon()));
     for (Index k = 0; k < count; ++k) {

@@ -2,6 +2,8 @@
 // which allocates (a plain Eigen product or triangular solve of these sizes would allocate its
 // packing buffers):
 //   gram_lower:            lower triangle of M'M
+//   gram_lower_by_support: the same for few columns, each dot product over the rows where both
+//                          columns can be nonzero
 //   cholesky_in_place:     A = L L' (lower triangle)
 //   lower_solve_in_place:  B <- L^-1 B (L lower triangular), by block forward substitution
 //   multiply_add:          C += alpha A B        multiply_transpose_add:  C += alpha A' B
@@ -57,6 +59,37 @@ void gram_lower(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Eigen::Ref<Dyn
           block.noalias() += M.block(d, i, bd, bi).transpose() * M.block(d, j, bd, bj);
         }
       }
+    }
+  }
+}
+
+/// gram_lower for at most kSmallGramColumns columns (else gram_lower itself), each entry the
+/// dot product over the overlap of the two columns' supports: column j of M is zero outside
+/// rows [first[j], end[j]) (found here; first and end hold at least M.cols() entries). The
+/// rows of a QP's working set that touch disjoint coordinates (the feet of a body, the legs of
+/// an octopus) give zero entries at no cost.
+template <class Scalar, class Indices>
+void gram_lower_by_support(const Eigen::Ref<const DynamicMatrix<Scalar>>& M, Indices& first,
+                           Indices& end, Eigen::Ref<DynamicMatrix<Scalar>> G) {
+  using Index = Eigen::Index;
+  const Index cols = M.cols(), rows = M.rows();
+  if (cols > kSmallGramColumns) {
+    gram_lower<Scalar>(M, G);
+    return;
+  }
+  for (Index j = 0; j < cols; ++j) {
+    Index a = 0, b = rows;
+    while (a < rows && M(a, j) == Scalar(0)) ++a;
+    while (b > a && M(b - 1, j) == Scalar(0)) --b;
+    first[static_cast<std::size_t>(j)] = a;
+    end[static_cast<std::size_t>(j)] = b;
+  }
+  for (Index j = 0; j < cols; ++j) {
+    for (Index i = j; i < cols; ++i) {
+      const Index a =
+          std::max(first[static_cast<std::size_t>(i)], first[static_cast<std::size_t>(j)]);
+      const Index b = std::min(end[static_cast<std::size_t>(i)], end[static_cast<std::size_t>(j)]);
+      G(i, j) = b > a ? M.col(i).segment(a, b - a).dot(M.col(j).segment(a, b - a)) : Scalar(0);
     }
   }
 }
