@@ -595,6 +595,8 @@ class StepQpAssembly {
       c_row += r;
       return;
     }
+    const bool may_drop = settings.drop_inactive_rows && step < inf;
+    if (may_drop) row_reach(pair.dT_dq, step, row_reach_);
     for (Index j = 0; j < pair.n2; ++j) {
       for (Index i = 0; i < pair.n1; ++i) {
         const Index k = i + pair.n1 * j, row = c_row + k;
@@ -604,8 +606,7 @@ class StepQpAssembly {
         // certification re-solve tightens it, never below min(|T|, s - margin)
         Scalar bound = std::max(backed_off, std::abs(t));
         if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(std::abs(t), backed_off));
-        if (settings.drop_inactive_rows && step < inf && tightening == Scalar(0) &&
-            std::abs(t) + reach(pair.dT_dq, k, step) < backed_off) {
+        if (may_drop && tightening == Scalar(0) && std::abs(t) + row_reach_(k) < backed_off) {
           p.l(row) = -inf;  // a free row: C keeps finite stale values, never read
           p.u(row) = inf;
           ++dropped_rows_;
@@ -702,12 +703,17 @@ class StepQpAssembly {
   static Scalar reach(const Row& row, Scalar max_step) {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
   }
-  /// reach() of row k of M, entry by entry: no block of M is formed, so a matrix without columns
-  /// (a pair of constant chains) is 0, not a row view into null data.
-  static Scalar reach(const Matrix<Scalar>& M, Index k, Scalar max_step) {
-    Scalar sum(0);
-    for (Index j = 0; j < M.cols(); ++j) sum += std::abs(M(k, j));
-    return sum * max_step * Scalar(1.01);
+  /// reach() of every row of M into out (M.rows() entries; a matrix without columns, a pair of
+  /// constant chains, gives 0): the |entries| summed column after column, so each row's sum
+  /// runs in the order of the row itself while the pass reads M contiguously.
+  static void row_reach(const Matrix<Scalar>& M, Scalar max_step, Vector<Scalar>& out) {
+    const Index rows = M.rows();
+    if (out.size() < rows) out.resize(rows);
+    auto sums = out.head(rows);
+    sums.setZero();
+    for (Index j = 0; j < M.cols(); ++j) sums += M.col(j).cwiseAbs();
+    sums *= max_step;  // (sum * max_step) * 1.01, as reach() rounds it
+    sums *= Scalar(1.01);
   }
 
   /// Joint limits, the trust region and the step limits on dq (the tightest of the three); a
@@ -737,6 +743,7 @@ class StepQpAssembly {
 
   Vector<Scalar> residual_;  // e of g = G'e
   Vector<Scalar> compact_guard_row_;
+  Vector<Scalar> row_reach_;      // reach() of each row of a pair's dT_dq
   Vector<Scalar> push_gradient_;  // the guard's push-out term of g (pairs in contact)
   bool c_filled_[2] = {false, false};
   Index live_rows_ = 0, dropped_rows_ = 0, guard_rows_ = 0;
