@@ -45,7 +45,6 @@
 // Last line: RESULT full_nelson keyframes=5 reached=.. max_keyframe_error=.. hold_writhe_min=..
 //            contacts=.. min_distance=.. synthesis_ms=.. partner=captured
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -59,6 +58,7 @@
 #include "common/full_nelson_scene.hpp"
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
+#include "common/timing.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/interpolate.hpp"
@@ -122,16 +122,9 @@ int main(int argc, char** argv) {
   const int reached = nelson_keys.reached;
 
   // ---- topology-space motion against the captured defender, timed: median of 5 runs ----
-  std::vector<double> ms;
   ex::NelsonTopology run;
-  for (int r = 0; r < 5; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    run = ex::full_nelson_topology(body, captured, keys);
-    ms.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(ms.begin(), ms.end());
-  const double synthesis_ms = ms[2];
+  const double synthesis_ms =
+      ex::median_wall_ms(5, [&](int) { run = ex::full_nelson_topology(body, captured, keys); });
   const ex::Motion& topo = run.motion;
 
   // ---- measurements ----

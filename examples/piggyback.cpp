@@ -54,6 +54,7 @@
 #include "common/motion.hpp"
 #include "common/piggyback_scene.hpp"
 #include "common/sidecar.hpp"
+#include "common/timing.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/writhe.hpp"
@@ -131,16 +132,9 @@ int main(int argc, char** argv) {
     joint_key.push_back(k * static_cast<std::size_t>(segment_frames));
 
   // ---- topology-space motion, timed: median of 5 runs ----
-  std::vector<double> ms;
   ex::PiggyTopology run;
-  for (int r = 0; r < 5; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    run = ex::piggy_topology(scene, keys.q);
-    ms.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(ms.begin(), ms.end());
-  const double synthesis_ms = ms[2];
+  const double synthesis_ms =
+      ex::median_wall_ms(5, [&](int) { run = ex::piggy_topology(scene, keys.q); });
   const ex::Motion& topo = run.motion;
 
   // ---- measurements ----

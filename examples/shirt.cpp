@@ -25,7 +25,6 @@
 // Exit code 0 only if passed == 6 and contacts == 0.
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <limits>
 #include <memory>
@@ -38,6 +37,7 @@
 #include "common/motion.hpp"
 #include "common/shirt_scene.hpp"
 #include "common/sidecar.hpp"
+#include "common/timing.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -141,16 +141,11 @@ int main(int argc, char** argv) {
   if (!opt.ok) return 2;
 
   // ---- the motion, timed: median of 5 runs (the first one records the table) ----
-  std::vector<double> ms;
   Run run;
-  for (int r = 0; r < 5; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
+  const double synthesis_ms = ex::median_wall_ms(5, [&](int r) {
     Run one = run_scene(r == 0 && !opt.quiet);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     if (r == 0) run = std::move(one);
-  }
-  std::sort(ms.begin(), ms.end());
-  const double synthesis_ms = ms[2];
+  });
   const sh::Scene& s = *run.scene;
   const ex::Motion& m = run.motion;
 

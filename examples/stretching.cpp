@@ -36,7 +36,6 @@
 // Last line: RESULT stretching keyframes=3 reached=.. max_keyframe_error=.. contacts=..
 //            joint_contacts=.. min_distance=.. synthesis_ms=..
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -48,6 +47,7 @@
 
 #include "common/motion.hpp"
 #include "common/sidecar.hpp"
+#include "common/timing.hpp"
 #include "topocoords/coordinates.hpp"
 #include "topocoords/interpolate.hpp"
 #include "topocoords/keyframe.hpp"
@@ -248,15 +248,8 @@ int main(int argc, char** argv) {
       joint.add_frame(body.points(topocoords::interpolate_joints(keys[k], keys[k + 1], static_cast<double>(f) / segment_frames)));
 
   // ---- topology-space motion, timed: median of 5 runs ----
-  std::vector<double> ms;
   TopologyRun run;
-  for (int r = 0; r < 5; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    run = run_topology(body, keys);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(ms.begin(), ms.end());
-  const double synthesis_ms = ms[2];
+  const double synthesis_ms = ex::median_wall_ms(5, [&](int) { run = run_topology(body, keys); });
   const ex::Motion& topo = run.motion;
 
   // ---- measurements ----
