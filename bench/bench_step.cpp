@@ -46,6 +46,7 @@
 #include <string>
 #include <vector>
 
+#include "common/chair_motion.hpp"
 #include "common/chair_scene.hpp"
 #include "common/full_nelson_scene.hpp"
 #include "common/shirt_scene.hpp"
@@ -345,30 +346,20 @@ void run(benchmark::State& state, Scene s) {
 /// The chair example's topology-space frame (examples/common/chair_scene.hpp): the humanoid's
 /// arms and torso against the 18 pipes, pair tracking of all 39 pairs (weight 10) towards the
 /// first keyframe's writhe matrices (both forearms over the top rail, authored once before the
-/// loop by make_keyframe as in the example), every pair guarded, each step certified on the
+/// loop by the example's author_chair_keyframes), every pair guarded, each step certified on the
 /// forward kinematics; from the rest pose, back to it every 60 frames.
 void BM_Step_chair(benchmark::State& state) {
   namespace ex = topocoords_examples;
   ex::ChairBody body(ex::make_chair());
   const auto pairs = ex::chair_pairs(body.num_pipes());
   const VecX q_rest = body.rest_pose();
-  VecX key;
-  {
-    ex::ChairStep author(body);
-    const int left = author.step.add_writhe_tracking({{author.chain[0], author.chain[3 + 13]}}, {1.0}, 10.0);
-    const int right = author.step.add_writhe_tracking({{author.chain[1], author.chain[3 + 13]}}, {1.0}, 10.0);
-    author.step.add_guard_pair(author.chain[0], author.chain[1]);
-    const auto result = topocoords::make_keyframe(
-        author.step,
-        {topocoords::KeyframeTarget<double>::writhe(left, 0.3), topocoords::KeyframeTarget<double>::writhe(right, 0.3)},
-        q_rest, [&](const VecX& q) { author.load(q); }, topocoords::KeyframeAuthoringOptions<double>(),
-        [](int, const VecX&) {}, [&](const VecX& q, std::vector<Eigen::Matrix3Xd>& p) { author.trial_points(q, p); });
-    if (result.status != topocoords::KeyframeStatus::Reached) {
-      state.SkipWithError("chair: the keyframe was not authored");
-      return;
-    }
-    key = result.q;
+  // K1 of the example's own authoring (author_chair_keyframes: both forearms over the top rail)
+  const ex::ChairKeyframes keys = ex::author_chair_keyframes(body);
+  if (keys.reached < 1) {
+    state.SkipWithError("chair: the first keyframe was not authored");
+    return;
   }
+  const VecX key = keys.q[1];
   ex::ChairStep s(body);
   const auto P = body.points(key);
   for (const auto& p : pairs) {
