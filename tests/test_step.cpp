@@ -14,6 +14,7 @@
 #include <limits>
 #include <new>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include "topocoords/kinematics.hpp"
@@ -568,4 +569,110 @@ TEST_CASE("step: invalid indices fail the precondition") {
   CHECK_THROWS(step.add_guard_pair(c, 5));
   CHECK_THROWS(step.set_target(3, Eigen::MatrixXd::Zero(2, 2)));
   CHECK_THROWS(step.add_kinematic_rows(0));
+}
+
+namespace {
+
+/// A solver of the concept that forwards to the built-in one and counts its calls; without
+/// solve_into when cold_only (qp_solve_into then falls back to solve).
+template <bool cold_only>
+struct CountingSolver {
+  using Scalar = double;
+  topocoords::DualActiveSetSolver<double> inner;
+  int calls = 0;
+  topocoords::QpResult<double> solve(const topocoords::QpProblem<double>& p,
+                                     const topocoords::QpSettings<double>& s) {
+    ++calls;
+    return inner.solve(p, s);
+  }
+  template <bool c = cold_only, class = std::enable_if_t<!c>>
+  topocoords::QpStatus solve_into(const topocoords::QpProblem<double>& p,
+                                  const topocoords::QpSettings<double>& s,
+                                  topocoords::QpResult<double>& r, topocoords::QpStart start) {
+    ++calls;
+    return inner.solve_into(p, s, r, start);
+  }
+};
+
+/// The tasks of Setup on any step type over the same scene.
+template <class Step>
+void configure(Step& step, const Scene<double>& scene) {
+  const int a = step.add_chain(scene.a.size());
+  const int b = step.add_chain(scene.b.size());
+  const int g = step.add_chain(scene.g.size());
+  step.add_pair_tracking(a, b);
+  step.add_guard_pair(a, g);
+}
+template <class Step>
+void load(Step& step, Scene<double>& scene, const VecX<double>& q) {
+  scene.fk(q);
+  step.set_chain(0, scene.points(scene.a), scene.jac(scene.a));
+  step.set_chain(1, scene.points(scene.b), scene.jac(scene.b));
+  step.set_chain(2, scene.points(scene.g), scene.jac(scene.g));
+  step.set_target(0, target_matrix<double>(5, 5, 0.8));
+}
+
+}  // namespace
+
+TEST_CASE("step: another solver and a kinematics callback run the same step") {
+  // TopologyStep<S, Solver> calls its solver and solve(q, points_at) its callback through
+  // function pointers into the solver-independent TopologyStepBase: a forwarding solver (with
+  // and without solve_into), a copy of a step (its own solver, not the original's) and const /
+  // mutable callbacks must give the built-in step's dq bit for bit.
+  Scene<double> scene;
+  const Eigen::Index nq = scene.nq();
+  TopologyStep<double> reference(nq);
+  TopologyStep<double, CountingSolver<false>> counting(nq);
+  TopologyStep<double, CountingSolver<true>> cold_only(nq);
+  configure(reference, scene);
+  configure(counting, scene);
+  configure(cold_only, scene);
+  // The cold-only solver cannot warm start: compare against a reference that does not either.
+  TopologyStep<double> reference_cold(nq);
+  configure(reference_cold, scene);
+  reference_cold.settings().warm_start = false;
+  cold_only.settings().warm_start = false;
+
+  std::mt19937_64 rng(5);
+  Scene<double> fk_scene;  // the callback's own forward kinematics
+  int callback_calls = 0;
+  auto points_at = [&](const VecX<double>& q_trial,
+                       std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>>& points) {
+    ++callback_calls;
+    fk_scene.fk(q_trial);
+    points[0] = fk_scene.points(fk_scene.a);
+    points[1] = fk_scene.points(fk_scene.b);
+    points[2] = fk_scene.points(fk_scene.g);
+  };
+  const auto& const_points_at = points_at;
+  for (int t = 0; t < 8; ++t) {
+    CAPTURE(t);
+    const VecX<double> q = random_q<double>(rng, nq, 0.5);
+    for (auto* s : {&reference, &reference_cold}) load(*s, scene, q);
+    load(counting, scene, q);
+    load(cold_only, scene, q);
+    const int before = counting.solver().calls;
+    const VecX<double> d_ref = t % 2 == 0 ? reference.solve(q) : reference.solve(q, points_at);
+    const VecX<double> d_cnt = t % 2 == 0 ? counting.solve(q) : counting.solve(q, const_points_at);
+    CHECK(counting.solver().calls > before);
+    CHECK(counting.report().status == reference.report().status);
+    CHECK(counting.report().qp_iterations == reference.report().qp_iterations);
+    CHECK(d_cnt == d_ref);
+    const VecX<double> d_ref_cold = reference_cold.solve(q);
+    const VecX<double> d_cold = cold_only.solve(q);
+    CHECK(d_cold == d_ref_cold);
+  }
+  CHECK(callback_calls >= 8);  // four certified frames each, both steps
+  CHECK(cold_only.solver().calls >= 8);
+
+  // A copy solves with its own solver: the original's count does not move.
+  TopologyStep<double, CountingSolver<false>> copy = counting;
+  const int original_calls = counting.solver().calls;
+  const VecX<double> q = random_q<double>(rng, nq, 0.5);
+  load(copy, scene, q);
+  load(reference, scene, q);
+  const VecX<double> d_copy = copy.solve(q);
+  CHECK(counting.solver().calls == original_calls);
+  CHECK(copy.solver().calls > original_calls);
+  CHECK(d_copy == reference.solve(q));
 }

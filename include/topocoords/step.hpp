@@ -22,6 +22,7 @@
 #include <cstddef>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -38,12 +39,14 @@
 
 namespace topocoords {
 
-template <class Scalar, class Solver = DualActiveSetSolver<Scalar>>
-class TopologyStep {
+/// Everything of TopologyStep<Scalar, Solver> that does not depend on the solver: chains, tasks,
+/// settings, evaluation, assembly, fallbacks, certification and the report. It is not used on
+/// its own (its constructor is protected); TopologyStep adds the solver. Compiled once per Scalar
+/// with topocoords/instantiate.hpp, so a step with another solver compiles only that solver.
+template <class Scalar>
+class TopologyStepBase {
   static_assert(std::is_floating_point<Scalar>::value,
                 "TopologyStep needs float, double or long double (the QP is solved numerically)");
-  static_assert(is_qp_solver_v<Solver, Scalar>,
-                "Solver does not model the QP solver concept (topocoords/qp.hpp)");
 
  public:
   using Index = Eigen::Index;
@@ -53,16 +56,9 @@ class TopologyStep {
   using RowVector = Eigen::Matrix<Scalar, 1, Eigen::Dynamic>;
   using Clock = std::chrono::steady_clock;
 
-  /// A step over nq generalised coordinates.
-  explicit TopologyStep(Index nq, Solver solver = Solver()) : solver_(std::move(solver)) {
-    TOPOCOORDS_ENSURE(nq >= 0, "TopologyStep: nq must be >= 0");
-    model_.nq = nq < 0 ? 0 : nq;
-  }
-
   Index num_coordinates() const noexcept { return model_.nq; }
   StepSettings<Scalar>& settings() noexcept { return settings_; }
   const StepSettings<Scalar>& settings() const noexcept { return settings_; }
-  Solver& solver() noexcept { return solver_; }
 
   // ------------------------------------------------------------------------------------------
   // Chains.
@@ -475,21 +471,6 @@ class TopologyStep {
   // ------------------------------------------------------------------------------------------
   // The step.
 
-  /// Builds and solves eq. (9) at configuration q (nq; used for the joint limits only) with the
-  /// chains, targets and rows set for this frame, and certifies the step on the linear
-  /// prediction of the points (P + J dq). Returns dq (nq); see report().
-  const Vector& solve(const Eigen::Ref<const Vector>& q);
-
-  /// As solve(q), certifying the step on the real motion: points_at(q_trial, points) must set
-  /// points[c] (3 x N_c, std::vector<Matrix3X> sized and pre-filled with this frame's points) to
-  /// chain c's points at configuration q_trial (nq) — the caller's forward kinematics. Called
-  /// once or a few times per frame (docs/step.md, "Certified frames"); it must not call back
-  /// into the step.
-  template <class PointsAt>
-  const Vector& solve(const Eigen::Ref<const Vector>& q, PointsAt&& points_at) {
-    return solve_impl(q, &points_at);
-  }
-
   const Vector& dq() const noexcept { return dq_; }
   const StepReport<Scalar>& report() const noexcept { return report_; }
   /// The writhe matrix of a pair task at the last solve() (n_a x n_b).
@@ -506,6 +487,31 @@ class TopologyStep {
   }
   /// The QP of the last solve() (for inspection or for another solver).
   const QpProblem<Scalar>& problem() const noexcept { return problem_; }
+
+ protected:
+  /// A step over nq generalised coordinates (TopologyStep's constructor).
+  explicit TopologyStepBase(Index nq) {
+    TOPOCOORDS_ENSURE(nq >= 0, "TopologyStep: nq must be >= 0");
+    model_.nq = nq < 0 ? 0 : nq;
+  }
+
+  /// The solver of one solve(): solve(solver, problem, settings, result, start) is
+  /// qp_solve_into on the derived class's solver.
+  struct QpCall {
+    QpStatus (*solve)(void* solver, const QpProblem<Scalar>& problem,
+                      const QpSettings<Scalar>& settings, QpResult<Scalar>& result, QpStart start);
+    void* solver;
+  };
+  /// The caller's kinematics of solve(q, points_at): points(ctx, q_trial, points) calls
+  /// points_at(q_trial, points).
+  struct PointsAtCall {
+    void (*points)(void* ctx, const Vector& q_trial, std::vector<Matrix3X>& points);
+    void* ctx;
+  };
+  /// solve(q) of TopologyStep with the QP solved by `qp`; points_at null: certified on the
+  /// linear prediction, else on the caller's kinematics.
+  const Vector& solve_with(const Eigen::Ref<const Vector>& q, QpCall qp,
+                           const PointsAtCall* points_at = nullptr);
 
  private:
   using Chain = detail::step_qp::Chain<Scalar>;
@@ -758,27 +764,8 @@ class TopologyStep {
     report_.guard_rows = assembly_.guard_rows();
   }
 
-  // solve(): prepare (inputs, buffers, evaluate) -> the QP and its fallbacks -> certification on
-  // the caller's kinematics (the only part that depends on PointsAt) -> finish (report).
-  template <class PointsAt>
-  const Vector& solve_impl(const Eigen::Ref<const Vector>& q, PointsAt* points_at) {
-    const auto t0 = Clock::now();
-    if (!prepare(q)) {
-      report_.time_total = seconds(t0, Clock::now());
-      return dq_;
-    }
-    const auto t1 = Clock::now();
-    const QpResult<Scalar>* used = nullptr;
-    const bool solved = solve_qp_with_fallbacks(q, used);
-    if (solved) {
-      take_dq(*used);
-      if (settings_.certify.enabled) certify_or_shrink(q, points_at, used);
-    }
-    finish(solved, *used);
-    report_.time_writhe = seconds(t0, t1);
-    report_.time_total = seconds(t0, Clock::now());
-    return dq_;
-  }
+  // solve(): prepare (inputs, buffers, evaluate) -> the QP and its fallbacks -> certification
+  // (on the caller's kinematics or the linear prediction) -> finish (report).
   /// dq from a QP result, clamped to the QP's bounds on dq: the solver meets them to rounding,
   /// the clamp makes them exact (a coordinate frozen by set_step_limits moves by exactly 0, a
   /// joint limit is never passed by 1e-17).
@@ -795,81 +782,21 @@ class TopologyStep {
   /// Certification (CertifySettings): dq_ is checked on the trial points; on failure the
   /// violated rows are tightened and the QP solved again (max_resolves), then dq is halved
   /// (max_backtracks); dq = 0 (NoSafeStep) if nothing passes.
-  template <class PointsAt>
-  void certify_or_shrink(const Eigen::Ref<const Vector>& q, PointsAt* points_at,
-                         const QpResult<Scalar>*& used) {
-    const CertifySettings<Scalar>& cs = settings_.certify;
-    for (int resolve = 0;; ++resolve) {
-      const bool tighten = resolve < cs.max_resolves;
-      if (certify(q, dq_, points_at, tighten)) {
-        report_.certified = true;
-        return;
-      }
-      if (!tighten) break;
-      ++report_.certify_resolves;
-      const QpResult<Scalar>* again = nullptr;
-      if (!solve_qp_with_fallbacks(q, again)) break;  // keep the last dq, shrink it below
-      used = again;
-      take_dq(*used);
-    }
-    candidate_ = dq_;
-    Scalar scale = Scalar(1);
-    for (int b = 0; b < cs.max_backtracks; ++b) {
-      scale /= Scalar(2);
-      ++report_.backtracks;
-      dq_ = scale * candidate_;
-      if (certify(q, dq_, points_at, false)) {
-        report_.certified = true;
-        report_.step_scale = scale;
-        return;
-      }
-    }
-    dq_.setZero();
-    report_.step_scale = Scalar(0);
-    report_.certified = true;  // no motion: every bound holds as it did at the start
-    report_.status = StepStatus::NoSafeStep;
-  }
+  void certify_or_shrink(const Eigen::Ref<const Vector>& q, const PointsAtCall* points_at,
+                         const QpResult<Scalar>*& used);
 
   /// Checks dq on the trial points (points_at, or P + J dq): the swept distance of every guarded
   /// segment pair, the penetration bound and the writhe bounds on actual values. tighten: record
   /// what the violated rows need (guard rows' tightening, writhe bounds' tightening, new guard
   /// rows) for a re-solve.
-  template <class PointsAt>
-  bool certify(const Eigen::Ref<const Vector>& q, const Vector& dq, PointsAt* points_at,
+  bool certify(const Eigen::Ref<const Vector>& q, const Vector& dq, const PointsAtCall* points_at,
                bool tighten) {
     return trial_points(q, dq, points_at) && certify_trial(tighten);
   }
   /// The checks of certify() on the chains' trial_points.
   bool certify_trial(bool tighten);
-
   /// Every chain's trial_points for q + dq: the caller's kinematics or the linear prediction.
-  template <class PointsAt>
-  bool trial_points(const Eigen::Ref<const Vector>& q, const Vector& dq, PointsAt* points_at) {
-    if constexpr (std::is_same<PointsAt, std::nullptr_t>::value) {
-      static_cast<void>(q);
-      static_cast<void>(points_at);
-      for (Chain& c : model_.chains) {
-        c.trial_points = c.points;
-        if (c.dP_dq.cols() == 0) continue;
-        for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
-        c.point_motion.noalias() = c.dP_dq * c.dq_columns;
-        c.trial_points += Eigen::Map<const Matrix3X>(c.point_motion.data(), 3, c.num_points);
-      }
-      return true;
-    } else {
-      trial_q_ = q + dq;
-      for (std::size_t k = 0; k < model_.chains.size(); ++k) callback_points_[k] = model_.chains[k].points;
-      (*points_at)(static_cast<const Vector&>(trial_q_), callback_points_);
-      bool ok = callback_points_.size() == model_.chains.size();
-      for (std::size_t k = 0; ok && k < model_.chains.size(); ++k) {
-        Chain& c = model_.chains[k];
-        ok = callback_points_[k].rows() == 3 && callback_points_[k].cols() == c.num_points &&
-             callback_points_[k].allFinite();
-        if (ok) c.trial_points = callback_points_[k];
-      }
-      return ok;
-    }
-  }
+  bool trial_points(const Eigen::Ref<const Vector>& q, const Vector& dq, const PointsAtCall* points_at);
 
   /// The swept distance of every guarded segment pair of p between its points and trial points
   /// must stay >= min(r_a + r_b + clearance margin, its distance at the start).
@@ -935,7 +862,7 @@ class TopologyStep {
     return ok;
   }
 
-  Solver solver_;
+  QpCall qp_{nullptr, nullptr};  // set by solve_with for the duration of one solve
   StepSettings<Scalar> settings_;
   detail::step_qp::StepModel<Scalar> model_;
   std::vector<Task> tasks_;
@@ -957,13 +884,92 @@ class TopologyStep {
 // translation unit that calls solve() compiles none of the step's evaluation, QP and
 // certification (topocoords/instantiate.hpp compiles them once).
 
-template <class Scalar, class Solver>
-auto TopologyStep<Scalar, Solver>::solve(const Eigen::Ref<const Vector>& q) -> const Vector& {
-  return solve_impl(q, static_cast<std::nullptr_t*>(nullptr));
+template <class Scalar>
+auto TopologyStepBase<Scalar>::solve_with(const Eigen::Ref<const Vector>& q, QpCall qp,
+                                          const PointsAtCall* points_at) -> const Vector& {
+  qp_ = qp;
+  const auto t0 = Clock::now();
+  if (!prepare(q)) {
+    report_.time_total = seconds(t0, Clock::now());
+    return dq_;
+  }
+  const auto t1 = Clock::now();
+  const QpResult<Scalar>* used = nullptr;
+  const bool solved = solve_qp_with_fallbacks(q, used);
+  if (solved) {
+    take_dq(*used);
+    if (settings_.certify.enabled) certify_or_shrink(q, points_at, used);
+  }
+  finish(solved, *used);
+  report_.time_writhe = seconds(t0, t1);
+  report_.time_total = seconds(t0, Clock::now());
+  return dq_;
 }
 
-template <class Scalar, class Solver>
-bool TopologyStep<Scalar, Solver>::prepare(const Eigen::Ref<const Vector>& q) {
+template <class Scalar>
+void TopologyStepBase<Scalar>::certify_or_shrink(const Eigen::Ref<const Vector>& q,
+                                                 const PointsAtCall* points_at,
+                                                 const QpResult<Scalar>*& used) {
+  const CertifySettings<Scalar>& cs = settings_.certify;
+  for (int resolve = 0;; ++resolve) {
+    const bool tighten = resolve < cs.max_resolves;
+    if (certify(q, dq_, points_at, tighten)) {
+      report_.certified = true;
+      return;
+    }
+    if (!tighten) break;
+    ++report_.certify_resolves;
+    const QpResult<Scalar>* again = nullptr;
+    if (!solve_qp_with_fallbacks(q, again)) break;  // keep the last dq, shrink it below
+    used = again;
+    take_dq(*used);
+  }
+  candidate_ = dq_;
+  Scalar scale = Scalar(1);
+  for (int b = 0; b < cs.max_backtracks; ++b) {
+    scale /= Scalar(2);
+    ++report_.backtracks;
+    dq_ = scale * candidate_;
+    if (certify(q, dq_, points_at, false)) {
+      report_.certified = true;
+      report_.step_scale = scale;
+      return;
+    }
+  }
+  dq_.setZero();
+  report_.step_scale = Scalar(0);
+  report_.certified = true;  // no motion: every bound holds as it did at the start
+  report_.status = StepStatus::NoSafeStep;
+}
+
+template <class Scalar>
+bool TopologyStepBase<Scalar>::trial_points(const Eigen::Ref<const Vector>& q, const Vector& dq,
+                                            const PointsAtCall* points_at) {
+  if (points_at == nullptr) {
+    for (Chain& c : model_.chains) {
+      c.trial_points = c.points;
+      if (c.dP_dq.cols() == 0) continue;
+      for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
+      c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+      c.trial_points += Eigen::Map<const Matrix3X>(c.point_motion.data(), 3, c.num_points);
+    }
+    return true;
+  }
+  trial_q_ = q + dq;
+  for (std::size_t k = 0; k < model_.chains.size(); ++k) callback_points_[k] = model_.chains[k].points;
+  points_at->points(points_at->ctx, static_cast<const Vector&>(trial_q_), callback_points_);
+  bool ok = callback_points_.size() == model_.chains.size();
+  for (std::size_t k = 0; ok && k < model_.chains.size(); ++k) {
+    Chain& c = model_.chains[k];
+    ok = callback_points_[k].rows() == 3 && callback_points_[k].cols() == c.num_points &&
+         callback_points_[k].allFinite();
+    if (ok) c.trial_points = callback_points_[k];
+  }
+  return ok;
+}
+
+template <class Scalar>
+bool TopologyStepBase<Scalar>::prepare(const Eigen::Ref<const Vector>& q) {
   report_ = StepReport<Scalar>();
   dq_.setZero(model_.nq);
   if (!inputs_valid(q)) {
@@ -976,8 +982,8 @@ bool TopologyStep<Scalar, Solver>::prepare(const Eigen::Ref<const Vector>& q) {
   return true;
 }
 
-template <class Scalar, class Solver>
-void TopologyStep<Scalar, Solver>::finish(bool solved, const QpResult<Scalar>& used) {
+template <class Scalar>
+void TopologyStepBase<Scalar>::finish(bool solved, const QpResult<Scalar>& used) {
   if (!solved) {
     report_.status = StepStatus::QpFailed;
     dq_.setZero();
@@ -991,8 +997,8 @@ void TopologyStep<Scalar, Solver>::finish(bool solved, const QpResult<Scalar>& u
   have_prediction_ = solved;
 }
 
-template <class Scalar, class Solver>
-bool TopologyStep<Scalar, Solver>::solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q,
+template <class Scalar>
+bool TopologyStepBase<Scalar>::solve_qp_with_fallbacks(const Eigen::Ref<const Vector>& q,
                                                          const QpResult<Scalar>*& used) {
   bool solved = false;
   used = &result_;
@@ -1003,7 +1009,7 @@ bool TopologyStep<Scalar, Solver>::solve_qp_with_fallbacks(const Eigen::Ref<cons
     note_rows();
     const auto tb = Clock::now();
     const QpStart start = settings_.warm_start && warm_ok_ ? QpStart::Warm : QpStart::Cold;
-    const QpStatus status = qp_solve_into(solver_, problem_, settings_.qp, result_, start);
+    const QpStatus status = qp_.solve(qp_.solver, problem_, settings_.qp, result_, start);
     report_.qp_status = status;
     report_.qp_status_hard = status;
     report_.qp_iterations += result_.iterations;
@@ -1014,7 +1020,8 @@ bool TopologyStep<Scalar, Solver>::solve_qp_with_fallbacks(const Eigen::Ref<cons
     if (!solved && relaxable()) {
       assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
       note_rows();
-      const QpStatus relaxed = qp_solve_into(solver_, relaxed_problem_, settings_.qp, relaxed_result_);
+      const QpStatus relaxed =
+          qp_.solve(qp_.solver, relaxed_problem_, settings_.qp, relaxed_result_, QpStart::Cold);
       report_.qp_status = relaxed;
       report_.qp_iterations += relaxed_result_.iterations;
       solved = relaxed == QpStatus::Solved && relaxed_result_.x.allFinite();
@@ -1052,8 +1059,8 @@ bool TopologyStep<Scalar, Solver>::solve_qp_with_fallbacks(const Eigen::Ref<cons
   return solved;
 }
 
-template <class Scalar, class Solver>
-bool TopologyStep<Scalar, Solver>::certify_trial(bool tighten) {
+template <class Scalar>
+bool TopologyStepBase<Scalar>::certify_trial(bool tighten) {
   // where a pair was closer than its threshold at the start: "not closer", to 1e-4 of the
   // margin (a Lipschitz bound cannot certify "not closer by anything" at a distance of zero)
   slip_ = Scalar(1e-4) * settings_.guard.margin + std::numeric_limits<Scalar>::min();
@@ -1107,9 +1114,63 @@ bool TopologyStep<Scalar, Solver>::certify_trial(bool tighten) {
   return ok;
 }
 
+/// Eq. (9)'s step solved by `Solver` (a model of the QP solver concept of qp.hpp): the chains,
+/// tasks, settings and report of TopologyStepBase, and the solver.
+template <class Scalar, class Solver = DualActiveSetSolver<Scalar>>
+class TopologyStep : public TopologyStepBase<Scalar> {
+  static_assert(is_qp_solver_v<Solver, Scalar>,
+                "Solver does not model the QP solver concept (topocoords/qp.hpp)");
+  using Base = TopologyStepBase<Scalar>;
+
+ public:
+  using typename Base::Index;
+  using typename Base::Matrix3X;
+  using typename Base::Vector;
+
+  /// A step over nq generalised coordinates.
+  explicit TopologyStep(Index nq, Solver solver = Solver()) : Base(nq), solver_(std::move(solver)) {}
+
+  Solver& solver() noexcept { return solver_; }
+
+  /// Builds and solves eq. (9) at configuration q (nq; used for the joint limits only) with the
+  /// chains, targets and rows set for this frame, and certifies the step on the linear
+  /// prediction of the points (P + J dq). Returns dq (nq); see report().
+  const Vector& solve(const Eigen::Ref<const Vector>& q) { return Base::solve_with(q, qp_call()); }
+
+  /// As solve(q), certifying the step on the real motion: points_at(q_trial, points) must set
+  /// points[c] (3 x N_c, std::vector<Matrix3X> sized and pre-filled with this frame's points) to
+  /// chain c's points at configuration q_trial (nq) — the caller's forward kinematics. Called
+  /// once or a few times per frame (docs/step.md, "Certified frames"); it must not call back
+  /// into the step.
+  template <class PointsAt>
+  const Vector& solve(const Eigen::Ref<const Vector>& q, PointsAt&& points_at) {
+    using F = std::remove_reference_t<PointsAt>;
+    const typename Base::PointsAtCall call{
+        [](void* ctx, const Vector& q_trial, std::vector<Matrix3X>& points) {
+          (*static_cast<F*>(ctx))(q_trial, points);
+        },
+        const_cast<void*>(static_cast<const void*>(std::addressof(points_at)))};
+    return Base::solve_with(q, qp_call(), &call);
+  }
+
+ private:
+  static QpStatus solve_qp(void* solver, const QpProblem<Scalar>& problem,
+                           const QpSettings<Scalar>& settings, QpResult<Scalar>& result,
+                           QpStart start) {
+    return qp_solve_into(*static_cast<Solver*>(solver), problem, settings, result, start);
+  }
+  typename Base::QpCall qp_call() { return {&TopologyStep::solve_qp, &solver_}; }
+
+  Solver solver_;
+};
+
 #ifdef TOPOCOORDS_EXTERN_TEMPLATES
-// The step for float, double and long double (with the built-in solver) is compiled in the one
-// translation unit that includes topocoords/instantiate.hpp.
+// The solver-independent part of the step for float, double and long double, and the step with
+// the built-in solver, are compiled in the one translation unit that includes
+// topocoords/instantiate.hpp.
+extern template class TopologyStepBase<float>;
+extern template class TopologyStepBase<double>;
+extern template class TopologyStepBase<long double>;
 extern template class TopologyStep<float>;
 extern template class TopologyStep<double>;
 extern template class TopologyStep<long double>;
