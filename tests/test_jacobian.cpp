@@ -442,3 +442,84 @@ TEST_CASE("writhe gradients: no allocation once G and the workspace are warm", "
   }
   CHECK(g_new_calls - before == 0);
 }
+
+// The two chain-rule kernels (detail::accumulate_chain, column-major out, and
+// detail::chain_rule_rows, row-major out, the step's) against the dense product
+// d vec(T)/d(points) * dP/dq, per scalar type: independent chains (one constant), a shared q, a
+// self-writhe matrix, and chains longer than one staged block of accumulate_chain (64 points)
+// and than one block of columns of T.
+TEMPLATE_TEST_CASE("chain rule kernels match the dense product", "[jacobian][chain_rule]", float,
+                   double, long double) {
+  using S = TestType;
+  using M = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+  using RowM = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  using P3 = Eigen::Matrix<S, 3, Eigen::Dynamic>;
+  const S eps = std::numeric_limits<S>::epsilon();
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> nd;
+  auto random_matrix = [&](Eigen::Index r, Eigen::Index c) {
+    M A(r, c);
+    for (Eigen::Index k = 0; k < A.size(); ++k) A.data()[k] = static_cast<S>(nd(rng));
+    return A;
+  };
+  auto largest = [](const M& A) { return A.size() == 0 ? S(0) : A.cwiseAbs().maxCoeff(); };
+  struct Shape {
+    int N1, N2, nq1, nq2;
+  };
+  for (const Shape sh : {Shape{2, 2, 1, 1}, Shape{13, 13, 36, 36}, Shape{9, 5, 7, 0},
+                         Shape{70, 11, 5, 9}, Shape{4, 90, 3, 4}}) {
+    CAPTURE(sh.N1, sh.N2, sh.nq1, sh.nq2);
+    const P3 P1 = random_walk(rng, sh.N1 - 1, 0.4).template cast<S>();
+    const P3 P2 = (random_walk(rng, sh.N2 - 1, 0.4).colwise() + Eigen::Vector3d(0.3, 0.1, 0)).template cast<S>();
+    const auto G = topocoords::writhe_matrix_gradients(P1, P2);
+    const M D = topocoords::to_dense_jacobian(G);
+    const M J1 = random_matrix(3 * sh.N1, sh.nq1), J2 = random_matrix(3 * sh.N2, sh.nq2);
+    M blockdiag = M::Zero(3 * (sh.N1 + sh.N2), sh.nq1 + sh.nq2);
+    blockdiag.topLeftCorner(3 * sh.N1, sh.nq1) = J1;
+    blockdiag.bottomRightCorner(3 * sh.N2, sh.nq2) = J2;
+    const M expected = D * blockdiag;
+    // rounding of 12-term sums, in the kernels and in the reference
+    const S scale = 12 * largest(D) * std::max(largest(J1), largest(J2));
+    const S tol = 64 * eps * std::max(S(1), scale);
+    // accumulate_chain, written (overwrite) and added to what out holds
+    M out = M::Constant(G.rows(), sh.nq1 + sh.nq2, S(7));
+    topocoords::detail::accumulate_chain(G, 0, J1, out, 0, true);
+    topocoords::detail::accumulate_chain(G, 1, J2, out, sh.nq1, true);
+    CHECK(largest(out - expected) <= tol);
+    M added = M::Constant(G.rows(), sh.nq1 + sh.nq2, S(1));
+    topocoords::detail::accumulate_chain(G, 0, J1, added, 0);
+    topocoords::detail::accumulate_chain(G, 1, J2, added, sh.nq1);
+    CHECK(largest(added - (expected.array() + S(1)).matrix()) <= tol + 4 * eps);
+    // chain_rule_rows into a row-major out (every entry written), from row-major J
+    const RowM R1 = J1, R2 = J2;
+    RowM rows = RowM::Constant(G.rows(), sh.nq1 + sh.nq2, S(7));
+    topocoords::detail::chain_rule_rows(G, R1, R2, false, rows);
+    CHECK(largest(M(rows) - expected) <= tol);
+    // the two kernels sum each entry's terms in the same order
+    CHECK(largest(M(rows) - out) <= 4 * eps * std::max(S(1), scale));
+    // a shared q: both chains' terms in the same columns
+    const M K2 = random_matrix(3 * sh.N2, sh.nq1);
+    M stacked(3 * (sh.N1 + sh.N2), sh.nq1);
+    stacked << J1, K2;
+    const M expected_shared = D * stacked;
+    const S shared_tol = 64 * eps * std::max(S(1), 12 * largest(D) * std::max(largest(J1), largest(K2)));
+    const RowM RK2 = K2;
+    RowM shared = RowM::Constant(G.rows(), sh.nq1, S(7));
+    topocoords::detail::chain_rule_rows(G, R1, RK2, true, shared);
+    CHECK(largest(M(shared) - expected_shared) <= shared_tol);
+    M shared_columns = topocoords::writhe_jacobian_q_shared(G, J1, K2);
+    CHECK(largest(shared_columns - expected_shared) <= shared_tol);
+  }
+  // a self-writhe matrix (one chain, both segments move with its J)
+  const P3 P = random_walk(rng, 74, 0.4).template cast<S>();
+  const auto Gs = topocoords::self_writhe_matrix_gradients(P);
+  const M J = random_matrix(3 * P.cols(), 6);
+  const M Ds = topocoords::to_dense_jacobian(Gs);
+  const M expected = Ds * J;
+  const S self_tol = 64 * eps * std::max(S(1), 12 * largest(Ds) * largest(J));
+  const RowM R = J;
+  RowM rows = RowM::Constant(Gs.rows(), 6, S(7));
+  topocoords::detail::chain_rule_rows(Gs, R, R, true, rows);
+  CHECK(largest(M(rows) - expected) <= self_tol);
+  CHECK(largest(topocoords::writhe_jacobian_q_shared(Gs, J, J) - expected) <= self_tol);
+}

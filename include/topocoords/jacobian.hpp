@@ -106,42 +106,120 @@ inline bool check_chain_rule_shapes(const WritheGradients<S>& G, Eigen::Index ro
   return ok;
 }
 
-/// out(r, col0 + q) += sum over the pair's points of chain `which` (0: a, b; 1: c, d) of
-/// g(r, 3p + x) * J(3 k_local + x, q); J is the point Jacobian of that chain. Loop order: one
-/// column j of T at a time (its 6 gradient columns stay in cache across all q), rows i inner
-/// (contiguous in g and in out).
+/// out(r, col0 + q) (+)= sum over the pair's points of chain `which` (0: a, b; 1: c, d) of
+/// g(r, 3p + x) * J(3 k_local + x, q); J is the point Jacobian of that chain (3N x nq, column
+/// q holds its 3N entries contiguously). overwrite: out's columns [col0, col0 + nq) are written
+/// (=) instead of added to, so they need not be cleared first.
+///
+/// Loop order: blocks of columns j of T whose gradient rows fit in L1, then one coordinate q,
+/// then rows i innermost (contiguous in g and in out). For chain 1 the J entries of points i and
+/// i+1 change with i: each block of i reads them from column q once into three contiguous
+/// arrays (x, y, z of the points), so the inner loop has no stride-3 reads and vectorises. For
+/// chain 2 they are the same six numbers for a whole column j of T.
 template <class S, class DJ, class Out>
 inline void accumulate_chain(const WritheGradients<S>& G, int which, const Eigen::MatrixBase<DJ>& J,
-                             Out& out, Eigen::Index col0) {
-  const Eigen::Index n1 = G.n1, n2 = G.n2;
+                             Out& out, Eigen::Index col0, bool overwrite = false) {
+  const Eigen::Index n1 = G.n1, n2 = G.n2, nq = J.cols();
+  if (n1 == 0 || n2 == 0 || nq == 0) return;
+  const Eigen::Index ld = G.g.rows();  // n1 * n2
+  const S* g = G.g.data();
   const int c0 = which == 0 ? 0 : 6;  // first gradient column of this chain's two points
-  for (Eigen::Index j = 0; j < n2; ++j) {
-    const Eigen::Index r0 = n1 * j;
-    for (Eigen::Index q = 0; q < J.cols(); ++q) {
+  const S* g0 = g + c0 * ld;          // the six gradient columns of the chain's two points
+  // 6 gradient columns of n1 * block_j rows in about 16 KiB
+  constexpr Eigen::Index kGradientBudget = 2048;
+  const Eigen::Index block_j = std::max<Eigen::Index>(1, kGradientBudget / (6 * n1));
+  constexpr Eigen::Index kBlockI = 64;  // points of chain 1 staged per block of rows i
+  S staged[3][kBlockI + 1];             // staged[x][k] = J(3 (i0 + k) + x, q)
+  for (Eigen::Index j0 = 0; j0 < n2; j0 += block_j) {
+    const Eigen::Index j1 = std::min(n2, j0 + block_j);
+    for (Eigen::Index q = 0; q < nq; ++q) {
+      S* out_q = &out.coeffRef(0, col0 + q);
       if (which == 0) {
-        // Points i and i+1 of chain 1: J rows 3i + x and 3(i+1) + x vary with i.
-        for (Eigen::Index i = 0; i < n1; ++i) {
-          S acc = out(r0 + i, col0 + q);
-          for (int x = 0; x < 3; ++x) {
-            acc += G.g(r0 + i, c0 + x) * J(3 * i + x, q) +
-                   G.g(r0 + i, c0 + 3 + x) * J(3 * (i + 1) + x, q);
+        for (Eigen::Index i0 = 0; i0 < n1; i0 += kBlockI) {
+          const Eigen::Index bi = std::min(kBlockI, n1 - i0);
+          for (Eigen::Index k = 0; k <= bi; ++k) {
+            for (int x = 0; x < 3; ++x) staged[x][k] = J.coeff(3 * (i0 + k) + x, q);
           }
-          out(r0 + i, col0 + q) = acc;
+          for (Eigen::Index j = j0; j < j1; ++j) {
+            const Eigen::Index r0 = n1 * j + i0;
+            S* o = out_q + r0;
+            const S* ga = g0 + r0;  // gradient wrt point i (x: + x ld), then point i+1 (+ 3 ld)
+            for (Eigen::Index k = 0; k < bi; ++k) {
+              S acc = overwrite ? S(0) : o[k];
+              for (int x = 0; x < 3; ++x) {
+                acc += ga[x * ld + k] * staged[x][k] + ga[(3 + x) * ld + k] * staged[x][k + 1];
+              }
+              o[k] = acc;
+            }
+          }
         }
       } else {
-        // Points j and j+1 of chain 2: the same six J entries for the whole column of T.
-        S jc[6];
-        for (int x = 0; x < 3; ++x) {
-          jc[x] = J(3 * j + x, q);
-          jc[3 + x] = J(3 * (j + 1) + x, q);
-        }
-        for (Eigen::Index i = 0; i < n1; ++i) {
-          S acc = out(r0 + i, col0 + q);
-          for (int x = 0; x < 6; ++x) {
-            acc += G.g(r0 + i, c0 + x) * jc[x];
+        for (Eigen::Index j = j0; j < j1; ++j) {
+          // Points j and j+1 of chain 2: the same six J entries for the whole column of T.
+          S jc[6];
+          for (int x = 0; x < 3; ++x) {
+            jc[x] = J.coeff(3 * j + x, q);
+            jc[3 + x] = J.coeff(3 * (j + 1) + x, q);
           }
-          out(r0 + i, col0 + q) = acc;
+          const Eigen::Index r0 = n1 * j;
+          S* o = out_q + r0;
+          const S* gc = g0 + r0;
+          for (Eigen::Index i = 0; i < n1; ++i) {
+            S acc = overwrite ? S(0) : o[i];
+            for (int x = 0; x < 6; ++x) acc += gc[x * ld + i] * jc[x];
+            o[i] = acc;
+          }
         }
+      }
+    }
+  }
+}
+
+/// The chain rule of a pair in row-major form: row r = i + n1*j of out, (n1*n2) x (nq1 + nq2)
+/// (shared: (n1*n2) x nq, nq1 == nq2 == nq), is
+///   sum over x of g(r, x) J1(3i + x, :) + g(r, 3 + x) J1(3(i+1) + x, :)    (points a, b)
+///   + the same with g(r, 6 + x), g(r, 9 + x) and J2's rows 3j + x, 3(j+1) + x  (points c, d),
+/// chain 2's part in the columns after chain 1's, or added to them when shared. J1 (3N1 x nq1)
+/// and J2 (3N2 x nq2) are row-major: the six rows of a segment's two points are contiguous, so
+/// every entry of out is one pass over contiguous rows (the innermost loop runs along q and
+/// vectorises). out is written (=), every entry. Each entry sums its terms in the order of
+/// accumulate_chain (chain 1's, then chain 2's), so the two agree to rounding.
+template <class S, class DJ1, class DJ2, class Out>
+inline void chain_rule_rows(const WritheGradients<S>& G, const Eigen::MatrixBase<DJ1>& J1,
+                            const Eigen::MatrixBase<DJ2>& J2, bool shared,
+                            Eigen::MatrixBase<Out>& out) {
+  static_assert(DJ1::IsRowMajor && DJ2::IsRowMajor && Out::IsRowMajor,
+                "chain_rule_rows: J1, J2 and out are row-major");
+  const Eigen::Index n1 = G.n1, n2 = G.n2, nq1 = J1.cols(), nq2 = J2.cols();
+  const Eigen::Index ld = G.g.rows(), out_stride = out.outerStride();
+  const Eigen::Index stride1 = J1.outerStride(), stride2 = J2.outerStride();
+  const S* g = G.g.data();
+  const S* rows1 = J1.derived().data();
+  const S* rows2 = J2.derived().data();
+  S* out_data = out.derived().data();
+  for (Eigen::Index j = 0; j < n2; ++j) {
+    const S* c = rows2 + 3 * j * stride2;  // J2 rows 3j .. 3j + 5: points j, j+1 of chain 2
+    for (Eigen::Index i = 0; i < n1; ++i) {
+      const Eigen::Index r = i + n1 * j;
+      const S* gr = g + r;
+      const S ga[3] = {gr[0], gr[ld], gr[2 * ld]}, gb[3] = {gr[3 * ld], gr[4 * ld], gr[5 * ld]};
+      const S gc[3] = {gr[6 * ld], gr[7 * ld], gr[8 * ld]}, gd[3] = {gr[9 * ld], gr[10 * ld], gr[11 * ld]};
+      const S* a = rows1 + 3 * i * stride1;  // J1 rows 3i .. 3i + 5: points i, i+1 of chain 1
+      S* o = out_data + r * out_stride;
+      for (Eigen::Index q = 0; q < nq1; ++q) {
+        S acc = S(0);
+        for (int x = 0; x < 3; ++x) acc += ga[x] * a[x * stride1 + q] + gb[x] * a[(3 + x) * stride1 + q];
+        if (shared) {
+          for (int x = 0; x < 3; ++x) acc += gc[x] * c[x * stride2 + q] + gd[x] * c[(3 + x) * stride2 + q];
+        }
+        o[q] = acc;
+      }
+      if (shared) continue;
+      S* o2 = o + nq1;
+      for (Eigen::Index q = 0; q < nq2; ++q) {
+        S acc = S(0);
+        for (int x = 0; x < 3; ++x) acc += gc[x] * c[x * stride2 + q] + gd[x] * c[(3 + x) * stride2 + q];
+        o2[q] = acc;
       }
     }
   }
@@ -402,9 +480,9 @@ inline void writhe_jacobian_q_into(const WritheGradients<Scalar>& G,
   if (!shape_ok) {
     return;
   }
-  out.setZero();
-  detail::accumulate_chain(G, 0, J1, out, 0);
-  detail::accumulate_chain(G, 1, J2, out, J1.cols());
+  // the two chains write disjoint column ranges: each is written, not accumulated
+  detail::accumulate_chain(G, 0, J1, out, 0, true);
+  detail::accumulate_chain(G, 1, J2, out, J1.cols(), true);
 }
 
 /// Chain rule with independent coordinates: (n1*n2) x (nq1 + nq2). See writhe_jacobian_q_into.
@@ -436,8 +514,7 @@ inline void writhe_jacobian_q_shared_into(
   if (!shape_ok) {
     return;
   }
-  out.setZero();
-  detail::accumulate_chain(G, 0, J1, out, 0);
+  detail::accumulate_chain(G, 0, J1, out, 0, true);
   detail::accumulate_chain(G, 1, J2, out, 0);
 }
 
