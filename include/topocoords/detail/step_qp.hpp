@@ -6,7 +6,7 @@
 //
 // Compact Jacobians: a chain's point Jacobian covers only its own coordinates (`columns`); a
 // pair's dT_dq covers a's columns then b's (a self pair, a == b: the chain's columns once). Full-width rows (nq columns) are written only where
-// the QP needs them, through scatter_rows / scatter_row / scatter_column_sums.
+// the QP needs them, through scatter_rows / scatter_row / writhe_sum_gradient.
 #pragma once
 
 #include <Eigen/Core>
@@ -34,6 +34,10 @@ template <class Scalar>
 using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
 template <class Scalar>
 using RowVector = Eigen::Matrix<Scalar, 1, Eigen::Dynamic>;
+/// The layout of a pair's compact dT_dq: row i + n1 j (an entry of T) is contiguous, as the
+/// chain rule (chain_rule_rows) writes it and a penetration row of C reads it.
+template <class Scalar>
+using RowMajorMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 template <class Scalar>
 using Matrix3X = Eigen::Matrix<Scalar, 3, Eigen::Dynamic>;
 using Index = Eigen::Index;
@@ -49,7 +53,7 @@ inline void gather_columns(const Vector<Scalar>& full, const std::vector<int>& c
 /// Rows [r0, r0 + compact.rows()) of M (nq columns) = scale * compact scattered by `columns`
 /// (columns may repeat: their contributions add).
 template <class Scalar>
-inline void scatter_rows(const Matrix<Scalar>& compact, const std::vector<int>& columns,
+inline void scatter_rows(const RowMajorMatrix<Scalar>& compact, const std::vector<int>& columns,
                          Scalar scale, Matrix<Scalar>& M, Index r0) {
   auto block = M.middleRows(r0, compact.rows());
   block.setZero();
@@ -59,36 +63,59 @@ inline void scatter_rows(const Matrix<Scalar>& compact, const std::vector<int>& 
 }
 /// Row `row` of M = row k of compact scattered by `columns`.
 template <class Scalar>
-inline void scatter_row(const Matrix<Scalar>& compact, Index k, const std::vector<int>& columns,
+inline void scatter_row(const RowMajorMatrix<Scalar>& compact, Index k, const std::vector<int>& columns,
                         Matrix<Scalar>& M, Index row) {
   M.row(row).setZero();
   for (std::size_t j = 0; j < columns.size(); ++j) {
     M(row, columns[j]) += compact(k, static_cast<Index>(j));
   }
 }
-/// out (1 x nq) = the column sums of compact, scattered: 1' J for a sum of rows (dw/dq = 1' J_T).
+/// dw/dq (1 x nq, scattered by the pair's columns) of w = the sum of T's entries (triangle: a
+/// self pair's i < j - 1 only, each non-neighbouring segment pair once) by the chain rule on the
+/// points: dw/dP = the sum of every entry's gradient blocks at its four points (3N per chain),
+/// then dw/dq = dw/dP' dP/dq per chain: O(12 n1 n2 + 3N nq) instead of the O(n1 n2 nq) of
+/// summing the columns of dT_dq (= 1' dT_dq to rounding). dw_dP_a / dw_dP_b / compact: scratch.
 template <class Scalar>
-inline void scatter_column_sums(const Matrix<Scalar>& compact, const std::vector<int>& columns,
-                                RowVector<Scalar>& out) {
-  out.setZero();
-  for (std::size_t j = 0; j < columns.size(); ++j) {
-    out(columns[j]) += compact.col(static_cast<Index>(j)).sum();
-  }
-}
-/// The same over the rows i + n j with i < j - 1 only (compact (n n) x columns.size(), the
-/// Jacobian of a self-writhe matrix): the gradient of one triangle's sum, each non-neighbouring
-/// segment pair once.
-template <class Scalar>
-inline void scatter_triangle_column_sums(const Matrix<Scalar>& compact, Index n,
-                                         const std::vector<int>& columns, RowVector<Scalar>& out) {
-  out.setZero();
-  for (std::size_t c = 0; c < columns.size(); ++c) {
-    Scalar sum(0);
-    for (Index j = 2; j < n; ++j) {
-      for (Index i = 0; i + 1 < j; ++i) sum += compact(i + n * j, static_cast<Index>(c));
+inline void writhe_sum_gradient(const WritheGradients<Scalar>& G, const Matrix<Scalar>& dPa_dq,
+                                const Matrix<Scalar>& dPb_dq, bool self, bool triangle,
+                                const std::vector<int>& columns, RowVector<Scalar>& out,
+                                Vector<Scalar>& dw_dP_a, Vector<Scalar>& dw_dP_b,
+                                Vector<Scalar>& compact) {
+  const Index n1 = G.n1, n2 = G.n2, ld = G.g.rows();
+  const Index rows_a = dPa_dq.rows(), rows_b = self ? dPa_dq.rows() : dPb_dq.rows();
+  if (dw_dP_a.size() < rows_a) dw_dP_a.resize(rows_a);
+  if (dw_dP_b.size() < rows_b) dw_dP_b.resize(rows_b);
+  auto wa = dw_dP_a.head(rows_a);
+  auto wb = self ? dw_dP_a.head(rows_a) : dw_dP_b.head(rows_b);  // a self pair: one chain
+  wa.setZero();
+  wb.setZero();
+  const Scalar* g = G.g.data();
+  if (triangle) {
+    for (Index j = 2; j < n2; ++j) {
+      for (Index i = 0; i < std::min(n1, j - 1); ++i) {
+        const Scalar* gr = g + i + n1 * j;
+        for (int x = 0; x < 6; ++x) wa(3 * i + x) += gr[x * ld];       // points i, i+1 of a
+        for (int x = 0; x < 6; ++x) wb(3 * j + x) += gr[(6 + x) * ld];  // points j, j+1 of b
+      }
     }
-    out(columns[c]) += sum;
+  } else {
+    // gradient column c seen as n1 x n2 (entry (i, j) of T): points of a gather its row sums,
+    // points of b its column sums
+    using Block = Eigen::Map<const Matrix<Scalar>>;
+    using Strided = Eigen::Map<Vector<Scalar>, 0, Eigen::InnerStride<3>>;
+    for (int x = 0; x < 3; ++x) {
+      Strided(wa.data() + x, n1) += Block(g + x * ld, n1, n2).rowwise().sum();            // point i
+      Strided(wa.data() + 3 + x, n1) += Block(g + (3 + x) * ld, n1, n2).rowwise().sum();  // i + 1
+      Strided(wb.data() + x, n2) += Block(g + (6 + x) * ld, n1, n2).colwise().sum().transpose();
+      Strided(wb.data() + 3 + x, n2) += Block(g + (9 + x) * ld, n1, n2).colwise().sum().transpose();
+    }
   }
+  const Index nqa = dPa_dq.cols(), nqb = self ? 0 : dPb_dq.cols();
+  if (compact.size() < nqa + nqb) compact.resize(nqa + nqb);
+  compact.head(nqa).noalias() = dPa_dq.transpose() * wa;
+  if (nqb > 0) compact.segment(nqa, nqb).noalias() = dPb_dq.transpose() * wb;
+  out.setZero();
+  for (std::size_t c = 0; c < columns.size(); ++c) out(columns[c]) += compact(static_cast<Index>(c));
 }
 /// The sum over i < j - 1 of an n x n self-writhe matrix: each non-neighbouring segment pair
 /// once (half of self_writhe, which counts both triangles).
@@ -136,7 +163,7 @@ struct Pair {
   bool bounded = true;  // penetration rows |T + J_T dq| <= max(s, |T|)
   Index n1 = 0, n2 = 0;
   Matrix<Scalar> T, target, predicted;
-  Matrix<Scalar> dT_dq;            // (n1 n2) x columns.size(), compact
+  RowMajorMatrix<Scalar> dT_dq;    // (n1 n2) x columns.size(), compact, row-major
   std::vector<int> columns;        // a's columns, then b's
   Vector<Scalar> dq_columns;       // dq on `columns`
   mutable Matrix<Scalar> dT_dq_full;  // (n1 n2) x nq, built only by writhe_jacobian()
@@ -219,6 +246,16 @@ struct StepModel {
   Index guard_rows = 0;                                       // capacity: n1 n2 per guarded pair
   Index hard_inequality_rows = 0, soft_inequality_rows = 0;
 
+  /// Scratch of evaluate_pair, sized by shape() (no allocation per frame): the two chains'
+  /// dP_dq copied row-major (chain_rule_rows reads them so) and writhe_sum_gradient's vectors.
+  /// Mutable: evaluate_pair reads the model as const and owns nothing of its own.
+  struct EvaluationScratch {
+    Vector<Scalar> rows_a, rows_b;       // dP_dq of a and b, row-major
+    Vector<Scalar> dw_dP_a, dw_dP_b;     // dw / d(points) of a and b (writhe_sum_gradient)
+    Vector<Scalar> compact_dw_dq;        // dw / d(the pair's columns)
+  };
+  mutable EvaluationScratch scratch;
+
   /// The pair of chains a and b in either order, or -1.
   int find_pair(int a, int b) const {
     for (std::size_t k = 0; k < pairs.size(); ++k) {
@@ -264,6 +301,17 @@ struct StepModel {
     for (const KinematicRows<Scalar>& k : kinematic_tasks) {
       (k.mode == KinematicMode::Hard ? hard_rows : soft_rows) += k.m;
     }
+    Index jacobian_entries = 0, point_rows = 0, pair_columns = 0;
+    for (const Chain<Scalar>& c : chains) {
+      jacobian_entries = std::max(jacobian_entries, c.dP_dq.size());
+      point_rows = std::max(point_rows, c.dP_dq.rows());
+    }
+    for (const Pair<Scalar>& p : pairs) pair_columns = std::max(pair_columns, p.dT_dq.cols());
+    scratch.rows_a.resize(jacobian_entries);
+    scratch.rows_b.resize(jacobian_entries);
+    scratch.dw_dP_a.resize(point_rows);
+    scratch.dw_dP_b.resize(point_rows);
+    scratch.compact_dw_dq.resize(pair_columns);
     for (Chain<Scalar>& c : chains) {
       c.dq_columns.setZero(c.dP_dq.cols());
       c.point_motion.setZero(3 * c.num_points);
@@ -290,6 +338,14 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
                           WritheGradients<Scalar>& gradients, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+  typename StepModel<Scalar>::EvaluationScratch& scratch = model.scratch;
+  // dP_dq (3N x columns, column-major) copied into `buffer` as a row-major 3N x columns matrix
+  auto rows_of = [](const Matrix<Scalar>& dP_dq, Vector<Scalar>& buffer) {
+    if (buffer.size() < dP_dq.size()) buffer.resize(dP_dq.size());
+    Eigen::Map<RowMajorMatrix<Scalar>> rows(buffer.data(), dP_dq.rows(), dP_dq.cols());
+    rows = dP_dq;
+    return rows;
+  };
   if (p.self) {
     if (!p.uses_writhe()) return;  // only the distance guard: T stays 0
     self_writhe_matrix_into(A.points, p.T, writhe_workspace);
@@ -297,9 +353,13 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
       prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
     }
     self_writhe_matrix_gradients_into(A.points, gradients, writhe_workspace);
-    writhe_jacobian_q_shared_into(gradients, A.dP_dq, A.dP_dq, p.dT_dq);
+    const auto rows = rows_of(A.dP_dq, scratch.rows_a);
+    detail::chain_rule_rows(gradients, rows, rows, true, p.dT_dq);  // both segments move with J
     p.w = triangle_sum(p.T);
-    if (p.needs_sum) scatter_triangle_column_sums(p.dT_dq, p.n1, p.columns, p.dw_dq);
+    if (p.needs_sum) {
+      writhe_sum_gradient(gradients, A.dP_dq, A.dP_dq, true, true, p.columns, p.dw_dq, scratch.dw_dP_a,
+                          scratch.dw_dP_b, scratch.compact_dw_dq);
+    }
     return;
   }
   writhe_matrix_into(A.points, B.points, p.T, writhe_workspace);
@@ -307,11 +367,14 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
     prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
   }
   writhe_matrix_gradients_into(A.points, B.points, gradients, writhe_workspace);
-  p.dT_dq.setZero();
-  detail::accumulate_chain(gradients, 0, A.dP_dq, p.dT_dq, 0);
-  detail::accumulate_chain(gradients, 1, B.dP_dq, p.dT_dq, A.dP_dq.cols());
+  // a's columns, then b's (eq. (9)'s J_T on the pair's own coordinates)
+  detail::chain_rule_rows(gradients, rows_of(A.dP_dq, scratch.rows_a), rows_of(B.dP_dq, scratch.rows_b),
+                          false, p.dT_dq);
   p.w = p.T.sum();
-  if (p.needs_sum) scatter_column_sums(p.dT_dq, p.columns, p.dw_dq);
+  if (p.needs_sum) {
+    writhe_sum_gradient(gradients, A.dP_dq, B.dP_dq, false, false, p.columns, p.dw_dq, scratch.dw_dP_a,
+                        scratch.dw_dP_b, scratch.compact_dw_dq);
+  }
 }
 
 /// A pair skipped by the far-pair rule: no writhe computed, its rows ignored this frame.
@@ -704,14 +767,16 @@ class StepQpAssembly {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
   }
   /// reach() of every row of M into out (M.rows() entries; a matrix without columns, a pair of
-  /// constant chains, gives 0): the |entries| summed column after column, so each row's sum
-  /// runs in the order of the row itself while the pass reads M contiguously.
-  static void row_reach(const Matrix<Scalar>& M, Scalar max_step, Vector<Scalar>& out) {
+  /// constant chains, gives 0): each row's |entries| summed along the row (M is row-major).
+  static void row_reach(const RowMajorMatrix<Scalar>& M, Scalar max_step, Vector<Scalar>& out) {
     const Index rows = M.rows();
     if (out.size() < rows) out.resize(rows);
     auto sums = out.head(rows);
-    sums.setZero();
-    for (Index j = 0; j < M.cols(); ++j) sums += M.col(j).cwiseAbs();
+    if (M.cols() == 0) {
+      sums.setZero();
+      return;
+    }
+    for (Index r = 0; r < rows; ++r) sums(r) = M.row(r).cwiseAbs().sum();
     sums *= max_step;  // (sum * max_step) * 1.01, as reach() rounds it
     sums *= Scalar(1.01);
   }
