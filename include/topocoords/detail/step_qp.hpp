@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "topocoords/detail/first_touch.hpp"
 #include "topocoords/detail/step_guard.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"
@@ -61,14 +62,17 @@ inline void scatter_rows(const RowMajorMatrix<Scalar>& compact, const std::vecto
     block.col(columns[j]) += scale * compact.col(static_cast<Index>(j));
   }
 }
-/// Row `row` of M = row k of compact scattered by `columns`.
-template <class Scalar>
-inline void scatter_row(const RowMajorMatrix<Scalar>& compact, Index k, const std::vector<int>& columns,
-                        Matrix<Scalar>& M, Index row) {
-  M.row(row).setZero();
+/// Row `row` of M = row k of compact scattered by `columns` (repeated columns add), formed in
+/// `full` (1 x M.cols(), contiguous) and stored with one pass over the row of M: a row of a
+/// column-major M is M.rows() entries apart, so each entry is written once.
+template <class Scalar, class Compact>
+inline void scatter_row(const Compact& compact, Index k, const std::vector<int>& columns,
+                        Matrix<Scalar>& M, Index row, RowVector<Scalar>& full) {
+  full.setZero(M.cols());  // no allocation once sized
   for (std::size_t j = 0; j < columns.size(); ++j) {
-    M(row, columns[j]) += compact(k, static_cast<Index>(j));
+    full(columns[j]) += compact(k, static_cast<Index>(j));
   }
+  M.row(row) = full;
 }
 /// dw/dq (1 x nq, scattered by the pair's columns) of w = the sum of T's entries (triangle: a
 /// self pair's i < j - 1 only, each non-neighbouring segment pair once) by the chain rule on the
@@ -547,7 +551,15 @@ class StepQpAssembly {
     p.A.resize(hard, n);
     p.b.resize(hard);
     if (p.C.rows() != crows || p.C.cols() != n || !c_filled_[which]) {
-      p.C.setZero(crows, n);  // once per shape: free rows keep finite values from here on
+      // once per shape: free rows keep finite values from here on. A fresh large C is advised
+      // huge pages before its first touch: a row of the column-major C is crows entries apart
+      // (64 KB for octopus288's 8,092 rows), a page per entry with 4 KB pages.
+      const Scalar* before = p.C.data();
+      p.C.resize(crows, n);
+      if (p.C.data() != before) {
+        advise_fresh_allocation(p.C.data(), sizeof(Scalar) * static_cast<std::size_t>(p.C.size()));
+      }
+      p.C.setZero();
       c_filled_[which] = true;
     }
     p.l.resize(crows);
@@ -674,7 +686,7 @@ class StepQpAssembly {
           p.u(row) = inf;
           ++dropped_rows_;
         } else {
-          scatter_row(pair.dT_dq, k, pair.columns, p.C, row);
+          scatter_row(pair.dT_dq, k, pair.columns, p.C, row, full_row_);
           p.l(row) = -bound - t;
           p.u(row) = bound - t;
         }
@@ -695,19 +707,17 @@ class StepQpAssembly {
     const Scalar backed_off = std::max(limit - settings.writhe_bound_margin, Scalar(0));
     const Scalar w = std::abs(pair.w);
     bool drop = pair.skipped;
-    if (!pair.skipped) {
-      p.C.row(c_row).head(nq) = pair.dw_dq;
-      if (settings.drop_inactive_rows && settings.max_step < inf) {
-        drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
-      }
-    } else {
-      p.C.row(c_row).setZero();
+    if (!pair.skipped && settings.drop_inactive_rows && settings.max_step < inf) {
+      drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
     }
     if (drop) {
+      // a free row (skipped or proven inactive): C keeps finite stale values, never read; not
+      // written, as a row of the column-major C is nq cache lines apart
       p.l(c_row) = -inf;
       p.u(c_row) = inf;
       ++dropped_rows_;
     } else {
+      p.C.row(c_row).head(nq) = pair.dw_dq;
       Scalar bound = std::max(backed_off, w);
       if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(w, backed_off));
       p.l(c_row) = -bound - pair.w;
@@ -740,10 +750,7 @@ class StepQpAssembly {
         continue;
       }
       step_guard::compact_row(A.dP_dq, B.dP_dq, pair.n1, pair.self, g, k, compact_guard_row_);
-      p.C.row(row).setZero();
-      for (std::size_t c = 0; c < pair.columns.size(); ++c) {
-        p.C(row, pair.columns[c]) += compact_guard_row_(static_cast<Index>(c));
-      }
+      scatter_row(compact_guard_row_.transpose(), 0, pair.columns, p.C, row, full_row_);
       Scalar lower = g.lower(k) + g.tightening(k);
       if (relaxed) lower = std::min(lower, Scalar(0));  // dq = 0 feasible
       p.l(row) = lower;
@@ -752,8 +759,8 @@ class StepQpAssembly {
       if (g.push(k) > Scalar(0)) {
         // in contact: -(push / |row|^2) row' in g, the step along the row that separates the
         // pair by `push` when nothing else acts
-        const Scalar norm2 = p.C.row(row).head(model.nq).squaredNorm();
-        if (norm2 > Scalar(0)) push_gradient_.head(model.nq) -= (g.push(k) / norm2) * p.C.row(row).head(model.nq).transpose();
+        const Scalar norm2 = full_row_.head(model.nq).squaredNorm();  // = |C.row(row)|^2 on dq
+        if (norm2 > Scalar(0)) push_gradient_.head(model.nq) -= (g.push(k) / norm2) * full_row_.head(model.nq).transpose();
       }
     }
     c_row += r;
@@ -808,6 +815,7 @@ class StepQpAssembly {
 
   Vector<Scalar> residual_;  // e of g = G'e
   Vector<Scalar> compact_guard_row_;
+  RowVector<Scalar> full_row_;    // a row of C formed contiguously (scatter_row)
   Vector<Scalar> row_reach_;      // reach() of each row of a pair's dT_dq
   Vector<Scalar> push_gradient_;  // the guard's push-out term of g (pairs in contact)
   bool c_filled_[2] = {false, false};
