@@ -149,6 +149,8 @@ struct Chain {
   Vector<Scalar> point_speed;       // |dP_dq dq| per point (N)
   Scalar radius = Scalar(0);        // capsule radius of the distance guard
   Matrix3X<Scalar> trial_points;    // the points a trial dq gives (certification)
+  /// dP_dq dq of the step's answer, N x 3 (row k: point k's motion): predict_pairs.
+  Eigen::Matrix<Scalar, Eigen::Dynamic, 3> motion_by_point;
 };
 
 /// Tracking: a target writhe matrix (and, when bounded, the penetration rows). Guard: the
@@ -168,6 +170,7 @@ struct Pair {
   Index n1 = 0, n2 = 0;
   Matrix<Scalar> T, target, predicted;
   RowMajorMatrix<Scalar> dT_dq;    // (n1 n2) x columns.size(), compact, row-major
+  WritheGradients<Scalar> dT_dP;   // the entries' gradient blocks (n1 n2) x 12 (jacobian.hpp)
   std::vector<int> columns;        // a's columns, then b's
   Vector<Scalar> dq_columns;       // dq on `columns`
   mutable Matrix<Scalar> dT_dq_full;  // (n1 n2) x nq, built only by writhe_jacobian()
@@ -282,6 +285,9 @@ struct StepModel {
       p.T.setZero(p.n1, p.n2);
       p.predicted.setZero(p.n1, p.n2);
       p.dT_dq.setZero(r, p.self ? ca.dP_dq.cols() : ca.dP_dq.cols() + cb.dP_dq.cols());
+      // sized here, so that a pair first evaluated later (far-pair rule) does not allocate
+      detail::resize_gradients(p.dT_dP, p.n1, p.n2, p.self ? Index(0) : ca.num_points,
+                               p.self ? ca.num_points : ca.num_points + cb.num_points);
       p.columns = ca.columns;
       if (!p.self) p.columns.insert(p.columns.end(), cb.columns.begin(), cb.columns.end());
       p.dq_columns.setZero(static_cast<Index>(p.columns.size()));
@@ -321,6 +327,7 @@ struct StepModel {
       c.point_motion.setZero(3 * c.num_points);
       c.point_speed.setZero(c.num_points);
       c.trial_points.setZero(3, c.num_points);
+      c.motion_by_point.setZero(c.num_points, 3);
     }
   }
   Index max_chain_points() const {
@@ -336,13 +343,16 @@ struct StepModel {
 /// of T from last frame's prediction goes into prediction_error when that prediction is valid.
 /// A self pair: T = self_writhe_matrix (n x n), dT_dq by the shared chain rule (both segments of
 /// an entry move with the chain's J), w and dw_dq over the non-neighbouring pairs i < j - 1.
+/// The gradient blocks are the pair's own (dT_dP, kept for predict_pairs); `gradients` is not
+/// used.
 template <class Scalar>
 inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
                           WritheWorkspace<Scalar>& writhe_workspace,
-                          WritheGradients<Scalar>& gradients, Scalar& prediction_error) {
+                          WritheGradients<Scalar>& /*gradients*/, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
   typename StepModel<Scalar>::EvaluationScratch& scratch = model.scratch;
+  WritheGradients<Scalar>& gradients = p.dT_dP;
   // dP_dq (3N x columns, column-major) copied into `buffer` as a row-major 3N x columns matrix
   auto rows_of = [](const Matrix<Scalar>& dP_dq, Vector<Scalar>& buffer) {
     if (buffer.size() < dP_dq.size()) buffer.resize(dP_dq.size());
@@ -826,15 +836,40 @@ class StepQpAssembly {
 // ----- after the solve: predictions and the report -----
 
 /// predicted = T + J_T dq of every evaluated pair (valid for the next frame's prediction_error
-/// when `solved`).
+/// when `solved`), as T + the sum over each entry's four points of its gradient block times the
+/// point's motion dP_dq dq: 12 multiply-adds an entry (J_T dq to rounding) instead of a pass over
+/// the entry's row of dT_dq.
 template <class Scalar>
 inline void predict_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq, bool solved) {
+  for (Chain<Scalar>& c : model.chains) {
+    if (c.dP_dq.cols() == 0) {
+      c.motion_by_point.setZero();
+      continue;
+    }
+    gather_columns(dq, c.columns, c.dq_columns);
+    c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+    c.motion_by_point = Eigen::Map<const Matrix3X<Scalar>>(c.point_motion.data(), 3, c.num_points).transpose();
+  }
   for (Pair<Scalar>& p : model.pairs) {
     if (p.skipped || !p.uses_writhe()) continue;
-    Eigen::Map<Vector<Scalar>> predicted(p.predicted.data(), p.n1 * p.n2);
-    gather_columns(dq, p.columns, p.dq_columns);
-    predicted.noalias() = p.dT_dq * p.dq_columns;
-    p.predicted += p.T;
+    const auto& ma = model.chains[static_cast<std::size_t>(p.a)].motion_by_point;
+    const auto& mb = model.chains[static_cast<std::size_t>(p.b)].motion_by_point;
+    const Index n1 = p.n1, ld = p.dT_dP.g.rows();
+    const Scalar* g = p.dT_dP.g.data();
+    for (Index j = 0; j < p.n2; ++j) {
+      const Scalar* t = p.T.data() + n1 * j;
+      Scalar* out = p.predicted.data() + n1 * j;
+      const Scalar* gj = g + n1 * j;
+      const Scalar mc[3] = {mb(j, 0), mb(j, 1), mb(j, 2)}, md[3] = {mb(j + 1, 0), mb(j + 1, 1), mb(j + 1, 2)};
+      for (Index i = 0; i < n1; ++i) {
+        Scalar sum = t[i];
+        for (int x = 0; x < 3; ++x) {
+          sum += gj[x * ld + i] * ma(i, x) + gj[(3 + x) * ld + i] * ma(i + 1, x);  // points i, i+1
+          sum += gj[(6 + x) * ld + i] * mc[x] + gj[(9 + x) * ld + i] * md[x];       // points j, j+1
+        }
+        out[i] = sum;
+      }
+    }
     p.predicted_valid = solved;
   }
 }
