@@ -6,7 +6,7 @@
 //
 // Compact Jacobians: a chain's point Jacobian covers only its own coordinates (`columns`); a
 // pair's dT_dq covers a's columns then b's (a self pair, a == b: the chain's columns once). Full-width rows (nq columns) are written only where
-// the QP needs them, through scatter_rows / scatter_row / scatter_column_sums.
+// the QP needs them, through scatter_rows / scatter_row / writhe_sum_gradient.
 #pragma once
 
 #include <Eigen/Core>
@@ -17,6 +17,7 @@
 #include <utility>
 #include <vector>
 
+#include "topocoords/detail/first_touch.hpp"
 #include "topocoords/detail/step_guard.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"
@@ -34,6 +35,10 @@ template <class Scalar>
 using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
 template <class Scalar>
 using RowVector = Eigen::Matrix<Scalar, 1, Eigen::Dynamic>;
+/// The layout of a pair's compact dT_dq: row i + n1 j (an entry of T) is contiguous, as the
+/// chain rule (chain_rule_rows) writes it and a penetration row of C reads it.
+template <class Scalar>
+using RowMajorMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 template <class Scalar>
 using Matrix3X = Eigen::Matrix<Scalar, 3, Eigen::Dynamic>;
 using Index = Eigen::Index;
@@ -49,7 +54,7 @@ inline void gather_columns(const Vector<Scalar>& full, const std::vector<int>& c
 /// Rows [r0, r0 + compact.rows()) of M (nq columns) = scale * compact scattered by `columns`
 /// (columns may repeat: their contributions add).
 template <class Scalar>
-inline void scatter_rows(const Matrix<Scalar>& compact, const std::vector<int>& columns,
+inline void scatter_rows(const RowMajorMatrix<Scalar>& compact, const std::vector<int>& columns,
                          Scalar scale, Matrix<Scalar>& M, Index r0) {
   auto block = M.middleRows(r0, compact.rows());
   block.setZero();
@@ -57,38 +62,64 @@ inline void scatter_rows(const Matrix<Scalar>& compact, const std::vector<int>& 
     block.col(columns[j]) += scale * compact.col(static_cast<Index>(j));
   }
 }
-/// Row `row` of M = row k of compact scattered by `columns`.
-template <class Scalar>
-inline void scatter_row(const Matrix<Scalar>& compact, Index k, const std::vector<int>& columns,
-                        Matrix<Scalar>& M, Index row) {
-  M.row(row).setZero();
+/// Row `row` of M = row k of compact scattered by `columns` (repeated columns add), formed in
+/// `full` (1 x M.cols(), contiguous) and stored with one pass over the row of M: a row of a
+/// column-major M is M.rows() entries apart, so each entry is written once.
+template <class Scalar, class Compact>
+inline void scatter_row(const Compact& compact, Index k, const std::vector<int>& columns,
+                        Matrix<Scalar>& M, Index row, RowVector<Scalar>& full) {
+  full.setZero(M.cols());  // no allocation once sized
   for (std::size_t j = 0; j < columns.size(); ++j) {
-    M(row, columns[j]) += compact(k, static_cast<Index>(j));
+    full(columns[j]) += compact(k, static_cast<Index>(j));
   }
+  M.row(row) = full;
 }
-/// out (1 x nq) = the column sums of compact, scattered: 1' J for a sum of rows (dw/dq = 1' J_T).
+/// dw/dq (1 x nq, scattered by the pair's columns) of w = the sum of T's entries (triangle: a
+/// self pair's i < j - 1 only, each non-neighbouring segment pair once) by the chain rule on the
+/// points: dw/dP = the sum of every entry's gradient blocks at its four points (3N per chain),
+/// then dw/dq = dw/dP' dP/dq per chain: O(12 n1 n2 + 3N nq) instead of the O(n1 n2 nq) of
+/// summing the columns of dT_dq (= 1' dT_dq to rounding). dw_dP_a / dw_dP_b / compact: scratch.
 template <class Scalar>
-inline void scatter_column_sums(const Matrix<Scalar>& compact, const std::vector<int>& columns,
-                                RowVector<Scalar>& out) {
-  out.setZero();
-  for (std::size_t j = 0; j < columns.size(); ++j) {
-    out(columns[j]) += compact.col(static_cast<Index>(j)).sum();
-  }
-}
-/// The same over the rows i + n j with i < j - 1 only (compact (n n) x columns.size(), the
-/// Jacobian of a self-writhe matrix): the gradient of one triangle's sum, each non-neighbouring
-/// segment pair once.
-template <class Scalar>
-inline void scatter_triangle_column_sums(const Matrix<Scalar>& compact, Index n,
-                                         const std::vector<int>& columns, RowVector<Scalar>& out) {
-  out.setZero();
-  for (std::size_t c = 0; c < columns.size(); ++c) {
-    Scalar sum(0);
-    for (Index j = 2; j < n; ++j) {
-      for (Index i = 0; i + 1 < j; ++i) sum += compact(i + n * j, static_cast<Index>(c));
+inline void writhe_sum_gradient(const WritheGradients<Scalar>& G, const Matrix<Scalar>& dPa_dq,
+                                const Matrix<Scalar>& dPb_dq, bool self, bool triangle,
+                                const std::vector<int>& columns, RowVector<Scalar>& out,
+                                Vector<Scalar>& dw_dP_a, Vector<Scalar>& dw_dP_b,
+                                Vector<Scalar>& compact) {
+  const Index n1 = G.n1, n2 = G.n2, ld = G.g.rows();
+  const Index rows_a = dPa_dq.rows(), rows_b = self ? dPa_dq.rows() : dPb_dq.rows();
+  if (dw_dP_a.size() < rows_a) dw_dP_a.resize(rows_a);
+  if (dw_dP_b.size() < rows_b) dw_dP_b.resize(rows_b);
+  auto wa = dw_dP_a.head(rows_a);
+  auto wb = self ? dw_dP_a.head(rows_a) : dw_dP_b.head(rows_b);  // a self pair: one chain
+  wa.setZero();
+  wb.setZero();
+  const Scalar* g = G.g.data();
+  if (triangle) {
+    for (Index j = 2; j < n2; ++j) {
+      for (Index i = 0; i < std::min(n1, j - 1); ++i) {
+        const Scalar* gr = g + i + n1 * j;
+        for (int x = 0; x < 6; ++x) wa(3 * i + x) += gr[x * ld];       // points i, i+1 of a
+        for (int x = 0; x < 6; ++x) wb(3 * j + x) += gr[(6 + x) * ld];  // points j, j+1 of b
+      }
     }
-    out(columns[c]) += sum;
+  } else {
+    // gradient column c seen as n1 x n2 (entry (i, j) of T): points of a gather its row sums,
+    // points of b its column sums
+    using Block = Eigen::Map<const Matrix<Scalar>>;
+    using Strided = Eigen::Map<Vector<Scalar>, 0, Eigen::InnerStride<3>>;
+    for (int x = 0; x < 3; ++x) {
+      Strided(wa.data() + x, n1) += Block(g + x * ld, n1, n2).rowwise().sum();            // point i
+      Strided(wa.data() + 3 + x, n1) += Block(g + (3 + x) * ld, n1, n2).rowwise().sum();  // i + 1
+      Strided(wb.data() + x, n2) += Block(g + (6 + x) * ld, n1, n2).colwise().sum().transpose();
+      Strided(wb.data() + 3 + x, n2) += Block(g + (9 + x) * ld, n1, n2).colwise().sum().transpose();
+    }
   }
+  const Index nqa = dPa_dq.cols(), nqb = self ? 0 : dPb_dq.cols();
+  if (compact.size() < nqa + nqb) compact.resize(nqa + nqb);
+  compact.head(nqa).noalias() = dPa_dq.transpose() * wa;
+  if (nqb > 0) compact.segment(nqa, nqb).noalias() = dPb_dq.transpose() * wb;
+  out.setZero();
+  for (std::size_t c = 0; c < columns.size(); ++c) out(columns[c]) += compact(static_cast<Index>(c));
 }
 /// The sum over i < j - 1 of an n x n self-writhe matrix: each non-neighbouring segment pair
 /// once (half of self_writhe, which counts both triangles).
@@ -118,6 +149,8 @@ struct Chain {
   Vector<Scalar> point_speed;       // |dP_dq dq| per point (N)
   Scalar radius = Scalar(0);        // capsule radius of the distance guard
   Matrix3X<Scalar> trial_points;    // the points a trial dq gives (certification)
+  /// dP_dq dq of the step's answer, N x 3 (row k: point k's motion): predict_pairs.
+  Eigen::Matrix<Scalar, Eigen::Dynamic, 3> motion_by_point;
 };
 
 /// Tracking: a target writhe matrix (and, when bounded, the penetration rows). Guard: the
@@ -136,7 +169,8 @@ struct Pair {
   bool bounded = true;  // penetration rows |T + J_T dq| <= max(s, |T|)
   Index n1 = 0, n2 = 0;
   Matrix<Scalar> T, target, predicted;
-  Matrix<Scalar> dT_dq;            // (n1 n2) x columns.size(), compact
+  RowMajorMatrix<Scalar> dT_dq;    // (n1 n2) x columns.size(), compact, row-major
+  WritheGradients<Scalar> dT_dP;   // the entries' gradient blocks (n1 n2) x 12 (jacobian.hpp)
   std::vector<int> columns;        // a's columns, then b's
   Vector<Scalar> dq_columns;       // dq on `columns`
   mutable Matrix<Scalar> dT_dq_full;  // (n1 n2) x nq, built only by writhe_jacobian()
@@ -219,6 +253,16 @@ struct StepModel {
   Index guard_rows = 0;                                       // capacity: n1 n2 per guarded pair
   Index hard_inequality_rows = 0, soft_inequality_rows = 0;
 
+  /// Scratch of evaluate_pair, sized by shape() (no allocation per frame): the two chains'
+  /// dP_dq copied row-major (chain_rule_rows reads them so) and writhe_sum_gradient's vectors.
+  /// Mutable: evaluate_pair reads the model as const and owns nothing of its own.
+  struct EvaluationScratch {
+    Vector<Scalar> rows_a, rows_b;       // dP_dq of a and b, row-major
+    Vector<Scalar> dw_dP_a, dw_dP_b;     // dw / d(points) of a and b (writhe_sum_gradient)
+    Vector<Scalar> compact_dw_dq;        // dw / d(the pair's columns)
+  };
+  mutable EvaluationScratch scratch;
+
   /// The pair of chains a and b in either order, or -1.
   int find_pair(int a, int b) const {
     for (std::size_t k = 0; k < pairs.size(); ++k) {
@@ -241,6 +285,9 @@ struct StepModel {
       p.T.setZero(p.n1, p.n2);
       p.predicted.setZero(p.n1, p.n2);
       p.dT_dq.setZero(r, p.self ? ca.dP_dq.cols() : ca.dP_dq.cols() + cb.dP_dq.cols());
+      // sized here, so that a pair first evaluated later (far-pair rule) does not allocate
+      detail::resize_gradients(p.dT_dP, p.n1, p.n2, p.self ? Index(0) : ca.num_points,
+                               p.self ? ca.num_points : ca.num_points + cb.num_points);
       p.columns = ca.columns;
       if (!p.self) p.columns.insert(p.columns.end(), cb.columns.begin(), cb.columns.end());
       p.dq_columns.setZero(static_cast<Index>(p.columns.size()));
@@ -264,11 +311,23 @@ struct StepModel {
     for (const KinematicRows<Scalar>& k : kinematic_tasks) {
       (k.mode == KinematicMode::Hard ? hard_rows : soft_rows) += k.m;
     }
+    Index jacobian_entries = 0, point_rows = 0, pair_columns = 0;
+    for (const Chain<Scalar>& c : chains) {
+      jacobian_entries = std::max(jacobian_entries, c.dP_dq.size());
+      point_rows = std::max(point_rows, c.dP_dq.rows());
+    }
+    for (const Pair<Scalar>& p : pairs) pair_columns = std::max(pair_columns, p.dT_dq.cols());
+    scratch.rows_a.resize(jacobian_entries);
+    scratch.rows_b.resize(jacobian_entries);
+    scratch.dw_dP_a.resize(point_rows);
+    scratch.dw_dP_b.resize(point_rows);
+    scratch.compact_dw_dq.resize(pair_columns);
     for (Chain<Scalar>& c : chains) {
       c.dq_columns.setZero(c.dP_dq.cols());
       c.point_motion.setZero(3 * c.num_points);
       c.point_speed.setZero(c.num_points);
       c.trial_points.setZero(3, c.num_points);
+      c.motion_by_point.setZero(c.num_points, 3);
     }
   }
   Index max_chain_points() const {
@@ -284,12 +343,23 @@ struct StepModel {
 /// of T from last frame's prediction goes into prediction_error when that prediction is valid.
 /// A self pair: T = self_writhe_matrix (n x n), dT_dq by the shared chain rule (both segments of
 /// an entry move with the chain's J), w and dw_dq over the non-neighbouring pairs i < j - 1.
+/// The gradient blocks are the pair's own (dT_dP, kept for predict_pairs); `gradients` is not
+/// used.
 template <class Scalar>
 inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
                           WritheWorkspace<Scalar>& writhe_workspace,
-                          WritheGradients<Scalar>& gradients, Scalar& prediction_error) {
+                          WritheGradients<Scalar>& /*gradients*/, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+  typename StepModel<Scalar>::EvaluationScratch& scratch = model.scratch;
+  WritheGradients<Scalar>& gradients = p.dT_dP;
+  // dP_dq (3N x columns, column-major) copied into `buffer` as a row-major 3N x columns matrix
+  auto rows_of = [](const Matrix<Scalar>& dP_dq, Vector<Scalar>& buffer) {
+    if (buffer.size() < dP_dq.size()) buffer.resize(dP_dq.size());
+    Eigen::Map<RowMajorMatrix<Scalar>> rows(buffer.data(), dP_dq.rows(), dP_dq.cols());
+    rows = dP_dq;
+    return rows;
+  };
   if (p.self) {
     if (!p.uses_writhe()) return;  // only the distance guard: T stays 0
     self_writhe_matrix_into(A.points, p.T, writhe_workspace);
@@ -297,9 +367,13 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
       prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
     }
     self_writhe_matrix_gradients_into(A.points, gradients, writhe_workspace);
-    writhe_jacobian_q_shared_into(gradients, A.dP_dq, A.dP_dq, p.dT_dq);
+    const auto rows = rows_of(A.dP_dq, scratch.rows_a);
+    detail::chain_rule_rows(gradients, rows, rows, true, p.dT_dq);  // both segments move with J
     p.w = triangle_sum(p.T);
-    if (p.needs_sum) scatter_triangle_column_sums(p.dT_dq, p.n1, p.columns, p.dw_dq);
+    if (p.needs_sum) {
+      writhe_sum_gradient(gradients, A.dP_dq, A.dP_dq, true, true, p.columns, p.dw_dq, scratch.dw_dP_a,
+                          scratch.dw_dP_b, scratch.compact_dw_dq);
+    }
     return;
   }
   writhe_matrix_into(A.points, B.points, p.T, writhe_workspace);
@@ -307,11 +381,14 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
     prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
   }
   writhe_matrix_gradients_into(A.points, B.points, gradients, writhe_workspace);
-  p.dT_dq.setZero();
-  detail::accumulate_chain(gradients, 0, A.dP_dq, p.dT_dq, 0);
-  detail::accumulate_chain(gradients, 1, B.dP_dq, p.dT_dq, A.dP_dq.cols());
+  // a's columns, then b's (eq. (9)'s J_T on the pair's own coordinates)
+  detail::chain_rule_rows(gradients, rows_of(A.dP_dq, scratch.rows_a), rows_of(B.dP_dq, scratch.rows_b),
+                          false, p.dT_dq);
   p.w = p.T.sum();
-  if (p.needs_sum) scatter_column_sums(p.dT_dq, p.columns, p.dw_dq);
+  if (p.needs_sum) {
+    writhe_sum_gradient(gradients, A.dP_dq, B.dP_dq, false, false, p.columns, p.dw_dq, scratch.dw_dP_a,
+                        scratch.dw_dP_b, scratch.compact_dw_dq);
+  }
 }
 
 /// A pair skipped by the far-pair rule: no writhe computed, its rows ignored this frame.
@@ -484,7 +561,15 @@ class StepQpAssembly {
     p.A.resize(hard, n);
     p.b.resize(hard);
     if (p.C.rows() != crows || p.C.cols() != n || !c_filled_[which]) {
-      p.C.setZero(crows, n);  // once per shape: free rows keep finite values from here on
+      // once per shape: free rows keep finite values from here on. A fresh large C is advised
+      // huge pages before its first touch: a row of the column-major C is crows entries apart
+      // (64 KB for octopus288's 8,092 rows), a page per entry with 4 KB pages.
+      const Scalar* before = p.C.data();
+      p.C.resize(crows, n);
+      if (p.C.data() != before) {
+        advise_fresh_allocation(p.C.data(), sizeof(Scalar) * static_cast<std::size_t>(p.C.size()));
+      }
+      p.C.setZero();
       c_filled_[which] = true;
     }
     p.l.resize(crows);
@@ -611,7 +696,7 @@ class StepQpAssembly {
           p.u(row) = inf;
           ++dropped_rows_;
         } else {
-          scatter_row(pair.dT_dq, k, pair.columns, p.C, row);
+          scatter_row(pair.dT_dq, k, pair.columns, p.C, row, full_row_);
           p.l(row) = -bound - t;
           p.u(row) = bound - t;
         }
@@ -632,19 +717,17 @@ class StepQpAssembly {
     const Scalar backed_off = std::max(limit - settings.writhe_bound_margin, Scalar(0));
     const Scalar w = std::abs(pair.w);
     bool drop = pair.skipped;
-    if (!pair.skipped) {
-      p.C.row(c_row).head(nq) = pair.dw_dq;
-      if (settings.drop_inactive_rows && settings.max_step < inf) {
-        drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
-      }
-    } else {
-      p.C.row(c_row).setZero();
+    if (!pair.skipped && settings.drop_inactive_rows && settings.max_step < inf) {
+      drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
     }
     if (drop) {
+      // a free row (skipped or proven inactive): C keeps finite stale values, never read; not
+      // written, as a row of the column-major C is nq cache lines apart
       p.l(c_row) = -inf;
       p.u(c_row) = inf;
       ++dropped_rows_;
     } else {
+      p.C.row(c_row).head(nq) = pair.dw_dq;
       Scalar bound = std::max(backed_off, w);
       if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(w, backed_off));
       p.l(c_row) = -bound - pair.w;
@@ -677,10 +760,7 @@ class StepQpAssembly {
         continue;
       }
       step_guard::compact_row(A.dP_dq, B.dP_dq, pair.n1, pair.self, g, k, compact_guard_row_);
-      p.C.row(row).setZero();
-      for (std::size_t c = 0; c < pair.columns.size(); ++c) {
-        p.C(row, pair.columns[c]) += compact_guard_row_(static_cast<Index>(c));
-      }
+      scatter_row(compact_guard_row_.transpose(), 0, pair.columns, p.C, row, full_row_);
       Scalar lower = g.lower(k) + g.tightening(k);
       if (relaxed) lower = std::min(lower, Scalar(0));  // dq = 0 feasible
       p.l(row) = lower;
@@ -689,8 +769,8 @@ class StepQpAssembly {
       if (g.push(k) > Scalar(0)) {
         // in contact: -(push / |row|^2) row' in g, the step along the row that separates the
         // pair by `push` when nothing else acts
-        const Scalar norm2 = p.C.row(row).head(model.nq).squaredNorm();
-        if (norm2 > Scalar(0)) push_gradient_.head(model.nq) -= (g.push(k) / norm2) * p.C.row(row).head(model.nq).transpose();
+        const Scalar norm2 = full_row_.head(model.nq).squaredNorm();  // = |C.row(row)|^2 on dq
+        if (norm2 > Scalar(0)) push_gradient_.head(model.nq) -= (g.push(k) / norm2) * full_row_.head(model.nq).transpose();
       }
     }
     c_row += r;
@@ -704,14 +784,16 @@ class StepQpAssembly {
     return row.cwiseAbs().sum() * max_step * Scalar(1.01);
   }
   /// reach() of every row of M into out (M.rows() entries; a matrix without columns, a pair of
-  /// constant chains, gives 0): the |entries| summed column after column, so each row's sum
-  /// runs in the order of the row itself while the pass reads M contiguously.
-  static void row_reach(const Matrix<Scalar>& M, Scalar max_step, Vector<Scalar>& out) {
+  /// constant chains, gives 0): each row's |entries| summed along the row (M is row-major).
+  static void row_reach(const RowMajorMatrix<Scalar>& M, Scalar max_step, Vector<Scalar>& out) {
     const Index rows = M.rows();
     if (out.size() < rows) out.resize(rows);
     auto sums = out.head(rows);
-    sums.setZero();
-    for (Index j = 0; j < M.cols(); ++j) sums += M.col(j).cwiseAbs();
+    if (M.cols() == 0) {
+      sums.setZero();
+      return;
+    }
+    for (Index r = 0; r < rows; ++r) sums(r) = M.row(r).cwiseAbs().sum();
     sums *= max_step;  // (sum * max_step) * 1.01, as reach() rounds it
     sums *= Scalar(1.01);
   }
@@ -743,6 +825,7 @@ class StepQpAssembly {
 
   Vector<Scalar> residual_;  // e of g = G'e
   Vector<Scalar> compact_guard_row_;
+  RowVector<Scalar> full_row_;    // a row of C formed contiguously (scatter_row)
   Vector<Scalar> row_reach_;      // reach() of each row of a pair's dT_dq
   Vector<Scalar> push_gradient_;  // the guard's push-out term of g (pairs in contact)
   bool c_filled_[2] = {false, false};
@@ -753,15 +836,40 @@ class StepQpAssembly {
 // ----- after the solve: predictions and the report -----
 
 /// predicted = T + J_T dq of every evaluated pair (valid for the next frame's prediction_error
-/// when `solved`).
+/// when `solved`), as T + the sum over each entry's four points of its gradient block times the
+/// point's motion dP_dq dq: 12 multiply-adds an entry (J_T dq to rounding) instead of a pass over
+/// the entry's row of dT_dq.
 template <class Scalar>
 inline void predict_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq, bool solved) {
+  for (Chain<Scalar>& c : model.chains) {
+    if (c.dP_dq.cols() == 0) {
+      c.motion_by_point.setZero();
+      continue;
+    }
+    gather_columns(dq, c.columns, c.dq_columns);
+    c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+    c.motion_by_point = Eigen::Map<const Matrix3X<Scalar>>(c.point_motion.data(), 3, c.num_points).transpose();
+  }
   for (Pair<Scalar>& p : model.pairs) {
     if (p.skipped || !p.uses_writhe()) continue;
-    Eigen::Map<Vector<Scalar>> predicted(p.predicted.data(), p.n1 * p.n2);
-    gather_columns(dq, p.columns, p.dq_columns);
-    predicted.noalias() = p.dT_dq * p.dq_columns;
-    p.predicted += p.T;
+    const auto& ma = model.chains[static_cast<std::size_t>(p.a)].motion_by_point;
+    const auto& mb = model.chains[static_cast<std::size_t>(p.b)].motion_by_point;
+    const Index n1 = p.n1, ld = p.dT_dP.g.rows();
+    const Scalar* g = p.dT_dP.g.data();
+    for (Index j = 0; j < p.n2; ++j) {
+      const Scalar* t = p.T.data() + n1 * j;
+      Scalar* out = p.predicted.data() + n1 * j;
+      const Scalar* gj = g + n1 * j;
+      const Scalar mc[3] = {mb(j, 0), mb(j, 1), mb(j, 2)}, md[3] = {mb(j + 1, 0), mb(j + 1, 1), mb(j + 1, 2)};
+      for (Index i = 0; i < n1; ++i) {
+        Scalar sum = t[i];
+        for (int x = 0; x < 3; ++x) {
+          sum += gj[x * ld + i] * ma(i, x) + gj[(3 + x) * ld + i] * ma(i + 1, x);  // points i, i+1
+          sum += gj[(6 + x) * ld + i] * mc[x] + gj[(9 + x) * ld + i] * md[x];       // points j, j+1
+        }
+        out[i] = sum;
+      }
+    }
     p.predicted_valid = solved;
   }
 }
