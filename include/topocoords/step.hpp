@@ -146,7 +146,7 @@ class TopologyStepBase {
     if (!ch.valid) return;
     ch.points = P.template cast<Scalar>();
     ch.dP_dq = J.template cast<Scalar>();
-    ch.valid = ch.points.allFinite() && ch.dP_dq.allFinite();
+    ch.valid = detail::all_finite(ch.points) && detail::all_finite(ch.dP_dq);
   }
   /// Points only (a constant chain, or a chain whose Jacobian is unchanged).
   template <class DP>
@@ -156,7 +156,7 @@ class TopologyStepBase {
     ch.valid = P.rows() == 3 && P.cols() == ch.num_points;
     if (!ch.valid) return;
     ch.points = P.template cast<Scalar>();
-    ch.valid = ch.points.allFinite() && ch.dP_dq.allFinite();
+    ch.valid = detail::all_finite(ch.points) && detail::all_finite(ch.dP_dq);
   }
 
   // ------------------------------------------------------------------------------------------
@@ -703,7 +703,6 @@ class TopologyStepBase {
     trial_q_.setZero(model_.nq);
     const Index n = model_.max_chain_points();
     writhe_workspace_.reserve(n, n);
-    gradients_.g.resize(0, 12);
     dq_.setZero(model_.nq);
     assembly_.reset();
     shaped_ = true;
@@ -728,7 +727,7 @@ class TopologyStepBase {
       if (p.skipped) {
         detail::step_qp::skip_pair(model_, p, report_);
       } else {
-        detail::step_qp::evaluate_pair(model_, p, have_prediction_, writhe_workspace_, gradients_,
+        detail::step_qp::evaluate_pair(model_, p, have_prediction_, writhe_workspace_,
                                        prediction_error);
         classify_guard(p);
       }
@@ -870,7 +869,6 @@ class TopologyStepBase {
 
   bool shaped_ = false, warm_ok_ = false, have_prediction_ = false, solved_once_ = false;
   WritheWorkspace<Scalar> writhe_workspace_;
-  WritheGradients<Scalar> gradients_;
   QpProblem<Scalar> problem_, relaxed_problem_;
   QpResult<Scalar> result_, relaxed_result_;
   Vector dq_, candidate_, trial_q_;
@@ -1044,7 +1042,7 @@ bool TopologyStepBase<Scalar>::solve_qp_with_fallbacks(const Eigen::Ref<const Ve
       Scalar ignored = Scalar(0);
       for (Pair& p : model_.pairs) {
         if (!p.restored) continue;
-        detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, gradients_, ignored);
+        detail::step_qp::evaluate_pair(model_, p, false, writhe_workspace_, ignored);
         classify_guard(p);
         p.restored = false;
       }

@@ -343,12 +343,10 @@ struct StepModel {
 /// of T from last frame's prediction goes into prediction_error when that prediction is valid.
 /// A self pair: T = self_writhe_matrix (n x n), dT_dq by the shared chain rule (both segments of
 /// an entry move with the chain's J), w and dw_dq over the non-neighbouring pairs i < j - 1.
-/// The gradient blocks are the pair's own (dT_dP, kept for predict_pairs); `gradients` is not
-/// used.
+/// The gradient blocks are the pair's own (dT_dP, kept for predict_pairs).
 template <class Scalar>
 inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
-                          WritheWorkspace<Scalar>& writhe_workspace,
-                          WritheGradients<Scalar>& /*gradients*/, Scalar& prediction_error) {
+                          WritheWorkspace<Scalar>& writhe_workspace, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
   typename StepModel<Scalar>::EvaluationScratch& scratch = model.scratch;
