@@ -409,8 +409,8 @@ BENCHMARK_TEMPLATE(BM_self_writhe_matrix, float)->Arg(1000)->Unit(benchmark::kMi
 // ----- threads ------------------------------------------------------------------------------
 
 #if TOPOCOORDS_BENCH_HAVE_PARALLEL
-/// writhe_matrix_into with ParallelSettings{threads = range(1)} (std::thread, the default hook);
-/// wall time. range(2) = 1: random segments, 0: chain-like.
+/// writhe_matrix_into with ParallelSettings{threads = range(1), tasks_per_thread = range(3)}
+/// (std::thread, the default hook); wall time. range(2) = 1: random segments, 0: chain-like.
 void BM_writhe_matrix_threads(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const bool random = state.range(2) != 0;
@@ -419,6 +419,7 @@ void BM_writhe_matrix_threads(benchmark::State& state) {
   topocoords::WritheWorkspace<double> ws;
   topocoords::ParallelSettings par;
   par.threads = static_cast<int>(state.range(1));
+  par.tasks_per_thread = static_cast<int>(state.range(3));
   ws.set_parallel(par);
   Eigen::MatrixXd T = Eigen::MatrixXd::Zero(n, n);
   for (auto _ : state) {
@@ -427,15 +428,20 @@ void BM_writhe_matrix_threads(benchmark::State& state) {
   }
   set_pair_rate(state, double(n) * n);
 }
+// Args: n, threads, random (0: chain-like walks), tasks_per_thread (1: one block of columns per
+// thread, as before tasks were claimed in turn; 8: the default).
 BENCHMARK(BM_writhe_matrix_threads)
-    ->Args({2000, 1, 0})
-    ->Args({2000, 2, 0})
-    ->Args({2000, 1, 1})
-    ->Args({2000, 2, 1})
-    ->Args({256, 1, 0})
-    ->Args({256, 2, 0})
-    ->Args({512, 1, 0})
-    ->Args({512, 2, 0})
+    ->ArgNames({"n", "threads", "random", "per"})
+    ->Args({2000, 1, 0, 1})
+    ->Args({2000, 2, 0, 1})
+    ->Args({2000, 2, 0, 8})
+    ->Args({2000, 1, 1, 1})
+    ->Args({2000, 2, 1, 1})
+    ->Args({2000, 2, 1, 8})
+    ->Args({256, 1, 0, 1})
+    ->Args({256, 2, 0, 8})
+    ->Args({512, 1, 0, 1})
+    ->Args({512, 2, 0, 8})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 #endif

@@ -413,18 +413,21 @@ TEST_CASE("writhe gradients: the parallel path is bit-identical to the serial on
   REQUIRE(serial.last_recomputed() > 0);
   topocoords::self_writhe_matrix_gradients_into(P, S0, serial);
   for (int threads : {2, 3, 5}) {
-    topocoords::ParallelSettings par;
-    par.threads = threads;
-    par.min_pairs = 0;
-    topocoords::WritheWorkspace<double> ws;
-    ws.set_parallel(par);
-    topocoords::WritheGradients<double> G, S;
-    topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
-    topocoords::self_writhe_matrix_gradients_into(P, S, ws);
-    CAPTURE(threads);
-    CHECK((G.g.array() == G0.g.array()).all());
-    CHECK((S.g.array() == S0.g.array()).all());
-    CHECK(ws.last_recomputed() == serial.last_recomputed());
+    for (int per : {1, 4, 60}) {  // 60: tasks of one to three columns
+      topocoords::ParallelSettings par;
+      par.threads = threads;
+      par.tasks_per_thread = per;
+      par.min_pairs = 0;
+      topocoords::WritheWorkspace<double> ws;
+      ws.set_parallel(par);
+      topocoords::WritheGradients<double> G, S;
+      topocoords::writhe_matrix_gradients_into(P1, P2, G, ws);
+      topocoords::self_writhe_matrix_gradients_into(P, S, ws);
+      CAPTURE(threads, per);
+      CHECK((G.g.array() == G0.g.array()).all());
+      CHECK((S.g.array() == S0.g.array()).all());
+      CHECK(ws.last_recomputed() == serial.last_recomputed());
+    }
   }
 }
 

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <unsupported/Eigen/AutoDiff>
 
+#include <atomic>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -20,6 +21,7 @@
 
 #include "oracles/gli_reference.hpp"
 #include "support/counting_new.hpp"
+#include "topocoords/detail/parallel.hpp"
 #include "topocoords/parallel.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -846,25 +848,31 @@ TEST_CASE("writhe_matrix: the parallel path is bit-identical to the serial one",
   topocoords::self_writhe_matrix_into(P, S0, serial);
   REQUIRE(fallback0 > 0);
   ReverseHook hook;
+  // tasks_per_thread 1: one block per thread; 4: the default; 40 and 200: tasks of a few columns
+  // and (257 columns, capped) one column each; 0 counts as 1.
   for (int threads : {2, 3, 7, 0}) {
-    for (bool custom : {false, true}) {
-      topocoords::ParallelSettings par;
-      par.threads = threads;
-      par.min_pairs = 0;
-      if (custom) {
-        par.parallel_for = hook.make();
-      }
-      topocoords::WritheWorkspace<double> ws;
-      ws.set_parallel(par);
-      Eigen::MatrixXd T(300, 257), S(289, 289);
-      topocoords::writhe_matrix_into(P1, P2, T, ws);
-      CAPTURE(threads, custom);
-      CHECK((T.array() == T0.array()).all());
-      CHECK(ws.last_recomputed() + ws.last_alternate() + ws.last_precise() == fallback0);
-      topocoords::self_writhe_matrix_into(P, S, ws);
-      CHECK((S.array() == S0.array()).all());
-      if (custom && threads > 1) {
-        CHECK(hook.last_tasks == threads);
+    for (int per : {1, 4, 40, 200, 0}) {
+      for (bool custom : {false, true}) {
+        topocoords::ParallelSettings par;
+        par.threads = threads;
+        par.tasks_per_thread = per;
+        par.min_pairs = 0;
+        if (custom) {
+          par.parallel_for = hook.make();
+        }
+        topocoords::WritheWorkspace<double> ws;
+        ws.set_parallel(par);
+        Eigen::MatrixXd T(300, 257), S(289, 289);
+        hook.last_tasks = 0;
+        topocoords::writhe_matrix_into(P1, P2, T, ws);
+        CAPTURE(threads, per, custom);
+        CHECK((T.array() == T0.array()).all());
+        CHECK(ws.last_recomputed() + ws.last_alternate() + ws.last_precise() == fallback0);
+        if (custom && threads > 1) {
+          CHECK(hook.last_tasks == std::min<std::ptrdiff_t>(257, threads * std::max(per, 1)));
+        }
+        topocoords::self_writhe_matrix_into(P, S, ws);
+        CHECK((S.array() == S0.array()).all());
       }
     }
   }
@@ -891,6 +899,56 @@ TEST_CASE("writhe_matrix: the parallel path is bit-identical to the serial one",
   wf2.set_parallel(pf);
   topocoords::writhe_matrix_into(F1, F2, B, wf2);
   CHECK((A.array() == B.array()).all());
+}
+
+TEST_CASE("run_tasks: every task once, in a slot no other running task has",
+          "[writhe][parallel]") {
+  using topocoords::detail::run_tasks;
+  using topocoords::detail::slot_count;
+  using topocoords::detail::task_count;
+  for (int threads : {1, 2, 3, 8}) {
+    for (int per : {1, 3, 8}) {
+      for (bool custom : {false, true}) {
+        topocoords::ParallelSettings par;
+        par.threads = threads;
+        par.tasks_per_thread = per;
+        par.min_pairs = 100;
+        ReverseHook hook;
+        if (custom) {
+          par.parallel_for = hook.make();
+        }
+        CAPTURE(threads, per, custom);
+        CHECK(task_count(par, 99, 1000) == 1);     // below min_pairs
+        CHECK(task_count(par, 1000, 1) == 1);      // one column
+        CHECK(task_count(par, 1000, 5) == std::min(5, threads == 1 ? 1 : threads * per));
+        const std::ptrdiff_t tasks = task_count(par, 100000, 1000);
+        CHECK(tasks == (threads == 1 ? 1 : threads * per));
+        const std::ptrdiff_t slots = slot_count(par, tasks);
+        CHECK(slots == (tasks == 1 ? 1 : (custom ? tasks : threads)));
+        std::vector<std::atomic<int>> calls(static_cast<std::size_t>(tasks));
+        std::vector<std::atomic<int>> busy(static_cast<std::size_t>(slots));
+        std::atomic<int> bad_slot{0}, shared_slot{0};
+        run_tasks(par, tasks, [&](std::ptrdiff_t t, std::ptrdiff_t slot) {
+          if (slot < 0 || slot >= slots) {
+            ++bad_slot;
+            return;
+          }
+          if (busy[static_cast<std::size_t>(slot)].fetch_add(1) != 0) {
+            ++shared_slot;
+          }
+          ++calls[static_cast<std::size_t>(t)];
+          std::this_thread::yield();  // widen the window in which a shared slot would show
+          --busy[static_cast<std::size_t>(slot)];
+        });
+        CHECK(bad_slot == 0);
+        CHECK(shared_slot == 0);
+        for (const auto& c : calls) {
+          CHECK(c == 1);
+        }
+        CHECK(hook.calls == (custom && tasks > 1 ? 1 : 0));
+      }
+    }
+  }
 }
 
 TEST_CASE("writhe_matrix_into: no allocation once the workspace is warm", "[writhe][alloc]") {

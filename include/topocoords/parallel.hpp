@@ -4,10 +4,11 @@
 //
 // A WritheWorkspace runs serially until it is given settings (WritheWorkspace::set_parallel);
 // the writhe matrices, self-writhe matrices and writhe gradients computed with that workspace
-// are then split into column blocks, one task each, when they have at least min_pairs segment
-// pairs. Every entry is computed by the same arithmetic whatever the split, so the results are
-// bit-identical to the serial ones for any number of tasks. docs/performance.md has the measured
-// speed-up and the threshold.
+// are then split into threads x tasks_per_thread blocks of columns, one task each, when they
+// have at least min_pairs segment pairs; the threads claim the tasks in turn, so a core that is
+// slower or busy with other work takes fewer. Every entry is computed by the same arithmetic
+// whatever the split, so the results are bit-identical to the serial ones for any number of
+// tasks. docs/performance.md has the measured speed-up and the threshold.
 #pragma once
 
 #include <cstddef>
@@ -33,14 +34,23 @@ using ParallelFor =
 
 /// How the writhe kernels split large matrices (see the file comment).
 struct ParallelSettings {
-  /// Number of tasks a large matrix is split into (blocks of columns). 0: the number of hardware
-  /// threads (std::thread::hardware_concurrency()); 1: always serial.
+  /// Number of threads that run a large matrix's tasks (the caller is one of them). 0: the
+  /// number of hardware threads (std::thread::hardware_concurrency()); 1: always serial.
   int threads = 0;
+  /// A large matrix is split into threads * tasks_per_thread tasks (blocks of columns; at most
+  /// one per column), which the threads claim one at a time: with more than one task per thread
+  /// the work stays balanced when the cores run at different speeds (another process on one of
+  /// them). The default threads keep one scratch each in the workspace (about 64 KB for
+  /// double); a ParallelFor, which may run every task at once, one per task. Values below 1
+  /// count as 1 (one block per thread).
+  int tasks_per_thread = 8;
   /// Matrices with fewer segment pairs (n1 * n2) than this are computed serially by the caller:
   /// below it, starting the tasks costs more than they save (docs/performance.md).
   std::ptrdiff_t min_pairs = std::ptrdiff_t(1) << 17;
-  /// Runs the tasks. Empty: threads - 1 new std::threads plus the calling thread, joined before
-  /// the call returns (if a thread cannot be started, the caller runs its tasks).
+  /// Runs the tasks. Empty: threads - 1 new std::threads plus the calling thread, each claiming
+  /// the next task until none is left, joined before the call returns (if a thread cannot be
+  /// started, the others run its tasks). A ParallelFor given here is passed the task count,
+  /// threads * tasks_per_thread, and may run the tasks on any number of workers.
   ParallelFor parallel_for;
 
   /// Settings that never split (the default of a WritheWorkspace).

@@ -197,14 +197,16 @@ inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
   const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
   const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
   const std::ptrdiff_t tasks = task_count(par, pairs, n2);
-  ws.resize_tasks(tasks);
+  const std::ptrdiff_t slots = slot_count(par, tasks);
+  ws.resize_slots(slots);
+  for (std::ptrdiff_t k = 0; k < slots; ++k) {
+    ws.slots[static_cast<std::size_t>(k)].reset_counts();
+  }
   // w = -(1 / (4 pi)) * scale / |X|: gradients in the caller's units.
   const T wscale = T(-0.0795774715459476678844418816862571810L) * pc.scale;
   constexpr std::ptrdiff_t B = WritheKernelTraits<T>::block;
-  auto run = [&](std::ptrdiff_t t) {
-    WritheColumnScratch<T>& cs = ws.tasks[static_cast<std::size_t>(t)];
-    cs.recomputed = 0;
-    cs.alternate = 0;
+  auto run = [&](std::ptrdiff_t t, std::ptrdiff_t slot) {
+    WritheColumnScratch<T>& cs = ws.slots[static_cast<std::size_t>(slot)];
     T* sh = cs.shared();
     T buf[12];
     const std::ptrdiff_t jb = task_column(t, tasks, n2, self);
@@ -269,8 +271,8 @@ inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
     }
   };
   run_tasks(par, tasks, run);
-  for (std::ptrdiff_t t = 0; t < tasks; ++t) {
-    ws.last_recomputed += ws.tasks[static_cast<std::size_t>(t)].recomputed;
+  for (std::ptrdiff_t k = 0; k < slots; ++k) {
+    ws.last_recomputed += ws.slots[static_cast<std::size_t>(k)].recomputed;
   }
 }
 

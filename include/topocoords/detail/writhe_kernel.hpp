@@ -196,13 +196,13 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
   const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
   const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
   const std::ptrdiff_t tasks = task_count(par, pairs, n2);
-  ws.resize_tasks(tasks);
+  const std::ptrdiff_t slots = slot_count(par, tasks);
+  ws.resize_slots(slots);
+  for (std::ptrdiff_t k = 0; k < slots; ++k) {
+    ws.slots[static_cast<std::size_t>(k)].reset_counts();
+  }
   if (N1 <= KernelOps<T>::width && tasks == 1) {
-    WritheColumnScratch<T>& cs = ws.tasks[0];
-    cs.recomputed = 0;
-    cs.alternate = 0;
-    cs.precise = 0;
-    cs.staged = 0;
+    WritheColumnScratch<T>& cs = ws.slots[0];
     small_writhe(pc, n1, n2, self, out, ld, cs, accurate);
     ws.last_recomputed = cs.recomputed;
     ws.last_alternate = cs.alternate;
@@ -210,12 +210,8 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
     return;
   }
   constexpr std::ptrdiff_t B = WritheKernelTraits<T>::block;
-  auto run = [&](std::ptrdiff_t t) {
-    WritheColumnScratch<T>& cs = ws.tasks[static_cast<std::size_t>(t)];
-    cs.recomputed = 0;
-    cs.alternate = 0;
-    cs.precise = 0;
-    cs.staged = 0;
+  auto run = [&](std::ptrdiff_t t, std::ptrdiff_t slot) {
+    WritheColumnScratch<T>& cs = ws.slots[static_cast<std::size_t>(slot)];
     T* sh = cs.shared();
     const std::ptrdiff_t jb = task_column(t, tasks, n2, self);
     const std::ptrdiff_t je = task_column(t + 1, tasks, n2, self);
@@ -255,10 +251,10 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
     flush_precise(cs, accurate);
   };
   run_tasks(par, tasks, run);
-  for (std::ptrdiff_t t = 0; t < tasks; ++t) {
-    ws.last_recomputed += ws.tasks[static_cast<std::size_t>(t)].recomputed;
-    ws.last_alternate += ws.tasks[static_cast<std::size_t>(t)].alternate;
-    ws.last_precise += ws.tasks[static_cast<std::size_t>(t)].precise;
+  for (std::ptrdiff_t k = 0; k < slots; ++k) {
+    ws.last_recomputed += ws.slots[static_cast<std::size_t>(k)].recomputed;
+    ws.last_alternate += ws.slots[static_cast<std::size_t>(k)].alternate;
+    ws.last_precise += ws.slots[static_cast<std::size_t>(k)].precise;
   }
 }
 

@@ -81,8 +81,9 @@ struct ColumnLayout {
   static constexpr std::ptrdiff_t chunks = stride / width + 1;  // vectors per column, bound
 };
 
-/// Per-task scratch: the column arrays (ColumnLayout) and the risky vectors of the current
-/// column. Grown once, never shrunk.
+/// Per-slot scratch (detail::run_tasks: one per thread, or per task of a ParallelFor): the
+/// column arrays (ColumnLayout), the risky vectors of the current column and the counts of the
+/// call's tasks run in the slot. Grown once, never shrunk.
 template <class T>
 struct WritheColumnScratch {
   AlignedVector<T> buf;                   // ColumnLayout<T>::size, zero-filled
@@ -107,6 +108,12 @@ struct WritheColumnScratch {
       risky_bits.resize(static_cast<std::size_t>(L::chunks));
     }
   }
+  void reset_counts() {
+    recomputed = 0;
+    alternate = 0;
+    precise = 0;
+    staged = 0;
+  }
   T* side(int s) { return buf.data() + s * ColumnLayout<T>::side_size; }
   T* shared() { return buf.data() + 2 * ColumnLayout<T>::side_size; }
 };
@@ -128,7 +135,7 @@ struct WritheScratch {
   AlignedVector<T> ux, uy, uz, un;  // chain 1 segment vectors and lengths, padded
   AlignedVector<T> vx, vy, vz, vn;  // chain 2 segment vectors and lengths
   std::vector<unsigned char> bad1, bad2;  // points with a non-finite coordinate
-  std::vector<WritheColumnScratch<T>> tasks;  // per-task column arrays; [0] is the serial one
+  std::vector<WritheColumnScratch<T>> slots;  // per-slot column arrays; [0] is the serial one
   std::ptrdiff_t points1 = 0, points2 = 0;    // capacity in points of chain 1 / chain 2
   std::ptrdiff_t last_recomputed = 0;  // entries recomputed by the scalar kernel in the last call
   std::ptrdiff_t last_alternate = 0;   // entries evaluated with the other diagonal split
@@ -136,7 +143,7 @@ struct WritheScratch {
 
   void resize(std::ptrdiff_t N1, std::ptrdiff_t N2) {
     if constexpr (is_fast_writhe_scalar<T>::value) {
-      if (N1 > points1 || N2 > points2 || tasks.empty()) {
+      if (N1 > points1 || N2 > points2 || slots.empty()) {
         grow_points(std::max(N1, points1), std::max(N2, points2));
       }
     } else {
@@ -145,14 +152,14 @@ struct WritheScratch {
     }
   }
 
-  /// Makes sure tasks 0 .. n-1 have their column arrays.
-  void resize_tasks(std::ptrdiff_t n) {
+  /// Makes sure slots 0 .. n-1 have their column arrays.
+  void resize_slots(std::ptrdiff_t n) {
     if constexpr (is_fast_writhe_scalar<T>::value) {
-      if (static_cast<std::ptrdiff_t>(tasks.size()) < n) {
-        tasks.resize(static_cast<std::size_t>(n));
+      if (static_cast<std::ptrdiff_t>(slots.size()) < n) {
+        slots.resize(static_cast<std::size_t>(n));
       }
       for (std::ptrdiff_t t = 0; t < n; ++t) {
-        tasks[static_cast<std::size_t>(t)].resize();
+        slots[static_cast<std::size_t>(t)].resize();
       }
     } else {
       static_cast<void>(n);
@@ -173,7 +180,7 @@ struct WritheScratch {
     bad2.resize(n2);
     points1 = N1;
     points2 = N2;
-    resize_tasks(1);
+    resize_slots(1);
   }
 };
 
