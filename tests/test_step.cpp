@@ -188,6 +188,58 @@ TEST_CASE("step: d vec(T)/dq matches central differences (full and compact Jacob
   }
 }
 
+TEST_CASE("step: a pair whose rows all drop is not given a Jacobian, and its rows are right to drop") {
+  // A guard pair (a against g) without tracking rows: with a small trust region the bound on
+  // each row's reach drops every one of its penetration rows, so the step skips its chain rule
+  // (report().jacobians_formed counts the tracked pair only); writhe_jacobian() still forms it
+  // on demand, to central differences, and every row meets the exact drop rule with it.
+  std::mt19937_64 rng(12);
+  int unformed = 0, formed_both = 0;
+  for (int t = 0; t < 30; ++t) {
+    Setup<double> su;
+    const double max_step = t % 3 == 0 ? 0.2 : 0.002;
+    su.step.settings().max_step = max_step;
+    const VecX<double> q = random_q<double>(rng, su.scene.nq(), 0.4);
+    su.load(q);
+    su.step.set_target(su.track, target_matrix<double>(5, 5, 0.5));
+    su.step.solve(q);
+    const auto& rep = su.step.report();
+    CAPTURE(t, topocoords::to_string(rep.status));
+    REQUIRE(rep.status == StepStatus::Solved);
+    REQUIRE(rep.jacobians_formed >= 1);  // the tracked pair's rows read it
+    REQUIRE(rep.jacobians_formed <= 2);
+    const MatX<double>& J = su.step.writhe_jacobian(su.guard);
+    const MatX<double>& T = su.step.writhe(su.guard);
+    const double h = 1e-6;
+    double err = 0;
+    for (Eigen::Index k = 0; k < su.scene.nq(); ++k) {
+      VecX<double> qp = q, qm = q;
+      qp(k) += h;
+      qm(k) -= h;
+      const MatX<double> fd =
+          (su.scene.writhe(qp, su.scene.a, su.scene.g) - su.scene.writhe(qm, su.scene.a, su.scene.g)) /
+          (2 * h);
+      for (Eigen::Index r = 0; r < 25; ++r) err = std::max(err, std::abs(fd(r % 5, r / 5) - J(r, k)));
+    }
+    CHECK(err < 1e-7);
+    if (rep.jacobians_formed == 2) {
+      ++formed_both;
+      continue;
+    }
+    ++unformed;
+    const auto& settings = su.step.settings();
+    const double backed_off = settings.penetration_bound - settings.penetration_bound_margin;
+    for (Eigen::Index r = 0; r < 25; ++r) {
+      // the full row's 1-norm is at most the compact row's (shared coordinates add up)
+      const double reach = 1.01 * max_step * J.row(r).cwiseAbs().sum();
+      CAPTURE(r, T(r % 5, r / 5), reach);
+      CHECK(std::abs(T(r % 5, r / 5)) + reach < backed_off);
+    }
+  }
+  CHECK(unformed >= 5);
+  CHECK(formed_both >= 5);
+}
+
 TEST_CASE("step: reduces the linearised topology error and respects every bound") {
   std::mt19937_64 rng(2024);
   Setup<double> su;

@@ -476,12 +476,20 @@ class TopologyStepBase {
   /// The writhe matrix of a pair task at the last solve() (n_a x n_b).
   const Matrix& writhe(int task) const { return pair_of(task).T; }
   /// d vec(T)/dq ((n_a n_b) x nq) of a pair task at the last solve(): built on demand from the
-  /// compact Jacobian (allocates on the first call per pair).
+  /// compact Jacobian, formed here if the step did not need it (allocates on the first call per
+  /// pair, and each call whose Jacobian the step left unformed).
   const Matrix& writhe_jacobian(int task) const {
     const Pair& p = pair_of(task);
+    detail::step_qp::RowMajorMatrix<Scalar> formed;
+    const bool form = !p.dT_dq_current && !p.skipped && solved_once_;
+    if (form) {
+      formed.resize(p.dT_dq.rows(), p.dT_dq.cols());
+      detail::step_qp::pair_jacobian_into(model_, p, formed);
+    }
+    const detail::step_qp::RowMajorMatrix<Scalar>& compact = form ? formed : p.dT_dq;
     p.dT_dq_full.setZero(p.n1 * p.n2, model_.nq);
     for (std::size_t j = 0; j < p.columns.size(); ++j) {
-      p.dT_dq_full.col(p.columns[j]) += p.dT_dq.col(static_cast<Index>(j));
+      p.dT_dq_full.col(p.columns[j]) += compact.col(static_cast<Index>(j));
     }
     return p.dT_dq_full;
   }
@@ -712,6 +720,7 @@ class TopologyStepBase {
   /// first; then the writhe tasks' values.
   void evaluate() {
     Scalar prediction_error = Scalar(0);
+    detail::step_qp::prepare_chain_rows(model_);
     const bool far_rule = settings_.far_distance < std::numeric_limits<Scalar>::infinity();
     if (far_rule) {
       for (Chain& c : model_.chains) c.length = chain_length(c.points);
@@ -1003,6 +1012,7 @@ bool TopologyStepBase<Scalar>::solve_qp_with_fallbacks(const Eigen::Ref<const Ve
   const int max_rounds = std::max(2, settings_.guard.max_resolves);
   for (int round = 0;; ++round) {
     const auto ta = Clock::now();
+    report_.jacobians_formed += detail::step_qp::form_needed_jacobians(model_, settings_, false);
     assembly_.assemble(model_, settings_, q, problem_, false);
     note_rows();
     const auto tb = Clock::now();
@@ -1016,6 +1026,7 @@ bool TopologyStepBase<Scalar>::solve_qp_with_fallbacks(const Eigen::Ref<const Ve
     used = &result_;
     report_.status = StepStatus::Solved;
     if (!solved && relaxable()) {
+      report_.jacobians_formed += detail::step_qp::form_needed_jacobians(model_, settings_, true);
       assembly_.assemble(model_, settings_, q, relaxed_problem_, true);
       note_rows();
       const QpStatus relaxed =

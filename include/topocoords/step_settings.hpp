@@ -174,9 +174,14 @@ struct StepReport {
   int certify_failed_swept = 0, certify_failed_penetration = 0, certify_failed_writhe_bound = 0;
   Eigen::Index penetration_rows = 0;    ///< penetration rows in the QP (finite bounds)
   Eigen::Index dropped_rows = 0;        ///< penetration rows proven inactive and dropped
+  /// Pairs whose compact d vec(T)/dq the step formed by the chain rule this frame; the others
+  /// (evaluated pairs without tracking rows whose every penetration row a bound on its reach
+  /// drops, and pairs that only a writhe task or bound uses) did not need it.
+  Eigen::Index jacobians_formed = 0;
   Eigen::Index active_penetration = 0;  ///< penetration rows at a bound at the solution
   Eigen::Index active_bounds = 0;       ///< joint limits / trust-region bounds at the solution
-  double time_writhe = 0;               ///< writhe matrices, their gradients and the chain rule
+  double time_writhe = 0;               ///< writhe matrices, their gradients (the chain rule of
+                                        ///< dT/dq counts in time_assemble)
   double time_assemble = 0;             ///< the QP's matrices
   double time_qp = 0;                   ///< the solver
   double time_total = 0;

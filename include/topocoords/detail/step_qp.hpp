@@ -141,6 +141,8 @@ struct Chain {
   std::vector<int> columns;  // coordinate of q behind each column of dP_dq
   Matrix3X<Scalar> points;   // 3 x N
   Matrix<Scalar> dP_dq;      // 3N x columns.size()
+  RowMajorMatrix<Scalar> dP_dq_rows;  // dP_dq row-major, as chain_rule_rows reads it (evaluate)
+  Vector<Scalar> dP_dq_row_sums;      // sum_c |dP_dq(r, c)| per row r (3N): reach bounds
   bool valid = false;
   Scalar length = Scalar(0);        // chain_length(points) (far-pair rule)
   Scalar displacement = Scalar(0);  // max over points of |dP_dq dq| (far-pair rule)
@@ -169,7 +171,9 @@ struct Pair {
   bool bounded = true;  // penetration rows |T + J_T dq| <= max(s, |T|)
   Index n1 = 0, n2 = 0;
   Matrix<Scalar> T, target, predicted;
-  RowMajorMatrix<Scalar> dT_dq;    // (n1 n2) x columns.size(), compact, row-major
+  RowMajorMatrix<Scalar> dT_dq;    // (n1 n2) x columns.size(), compact, row-major; formed
+                                   // only when a row reads it (form_needed_jacobians)
+  bool dT_dq_current = false;      // dT_dq is this frame's
   WritheGradients<Scalar> dT_dP;   // the entries' gradient blocks (n1 n2) x 12 (jacobian.hpp)
   std::vector<int> columns;        // a's columns, then b's
   Vector<Scalar> dq_columns;       // dq on `columns`
@@ -253,11 +257,9 @@ struct StepModel {
   Index guard_rows = 0;                                       // capacity: n1 n2 per guarded pair
   Index hard_inequality_rows = 0, soft_inequality_rows = 0;
 
-  /// Scratch of evaluate_pair, sized by shape() (no allocation per frame): the two chains'
-  /// dP_dq copied row-major (chain_rule_rows reads them so) and writhe_sum_gradient's vectors.
-  /// Mutable: evaluate_pair reads the model as const and owns nothing of its own.
+  /// Scratch of evaluate_pair, sized by shape() (no allocation per frame): writhe_sum_gradient's
+  /// vectors. Mutable: evaluate_pair reads the model as const and owns nothing of its own.
   struct EvaluationScratch {
-    Vector<Scalar> rows_a, rows_b;       // dP_dq of a and b, row-major
     Vector<Scalar> dw_dP_a, dw_dP_b;     // dw / d(points) of a and b (writhe_sum_gradient)
     Vector<Scalar> compact_dw_dq;        // dw / d(the pair's columns)
   };
@@ -311,18 +313,15 @@ struct StepModel {
     for (const KinematicRows<Scalar>& k : kinematic_tasks) {
       (k.mode == KinematicMode::Hard ? hard_rows : soft_rows) += k.m;
     }
-    Index jacobian_entries = 0, point_rows = 0, pair_columns = 0;
-    for (const Chain<Scalar>& c : chains) {
-      jacobian_entries = std::max(jacobian_entries, c.dP_dq.size());
-      point_rows = std::max(point_rows, c.dP_dq.rows());
-    }
+    Index point_rows = 0, pair_columns = 0;
+    for (const Chain<Scalar>& c : chains) point_rows = std::max(point_rows, c.dP_dq.rows());
     for (const Pair<Scalar>& p : pairs) pair_columns = std::max(pair_columns, p.dT_dq.cols());
-    scratch.rows_a.resize(jacobian_entries);
-    scratch.rows_b.resize(jacobian_entries);
     scratch.dw_dP_a.resize(point_rows);
     scratch.dw_dP_b.resize(point_rows);
     scratch.compact_dw_dq.resize(pair_columns);
     for (Chain<Scalar>& c : chains) {
+      c.dP_dq_rows.setZero(c.dP_dq.rows(), c.dP_dq.cols());
+      c.dP_dq_row_sums.setZero(c.dP_dq.rows());
       c.dq_columns.setZero(c.dP_dq.cols());
       c.point_motion.setZero(3 * c.num_points);
       c.point_speed.setZero(c.num_points);
@@ -339,11 +338,20 @@ struct StepModel {
 
 // ----- evaluation: writhe matrices, compact Jacobians, sums -----
 
-/// T, dT_dq (chain rule on the compact point Jacobians) and w of pair p; the largest deviation
-/// of T from last frame's prediction goes into prediction_error when that prediction is valid.
-/// A self pair: T = self_writhe_matrix (n x n), dT_dq by the shared chain rule (both segments of
-/// an entry move with the chain's J), w and dw_dq over the non-neighbouring pairs i < j - 1.
-/// The gradient blocks are the pair's own (dT_dP, kept for predict_pairs).
+/// Each chain's dP_dq copied row-major (chain_rule_rows reads it so) and its rows' absolute
+/// sums (the reach bounds of jacobian_read); once a frame, after the chains are set.
+template <class Scalar>
+inline void prepare_chain_rows(StepModel<Scalar>& model) {
+  for (Chain<Scalar>& c : model.chains) {
+    c.dP_dq_rows = c.dP_dq;
+    c.dP_dq_row_sums = c.dP_dq.cwiseAbs().rowwise().sum();
+  }
+}
+
+/// T, the gradient blocks dT_dP and w of pair p (and dw_dq when a writhe task or bound uses w);
+/// the largest deviation of T from last frame's prediction goes into prediction_error when that
+/// prediction is valid. dT_dq is left for form_pair_jacobian (p.dT_dq_current = false). A self
+/// pair: T = self_writhe_matrix (n x n), w and dw_dq over the non-neighbouring pairs i < j - 1.
 template <class Scalar>
 inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
                           WritheWorkspace<Scalar>& writhe_workspace, Scalar& prediction_error) {
@@ -351,13 +359,7 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
   typename StepModel<Scalar>::EvaluationScratch& scratch = model.scratch;
   WritheGradients<Scalar>& gradients = p.dT_dP;
-  // dP_dq (3N x columns, column-major) copied into `buffer` as a row-major 3N x columns matrix
-  auto rows_of = [](const Matrix<Scalar>& dP_dq, Vector<Scalar>& buffer) {
-    if (buffer.size() < dP_dq.size()) buffer.resize(dP_dq.size());
-    Eigen::Map<RowMajorMatrix<Scalar>> rows(buffer.data(), dP_dq.rows(), dP_dq.cols());
-    rows = dP_dq;
-    return rows;
-  };
+  p.dT_dq_current = false;
   if (p.self) {
     if (!p.uses_writhe()) return;  // only the distance guard: T stays 0
     self_writhe_matrix_into(A.points, p.T, writhe_workspace);
@@ -365,8 +367,6 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
       prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
     }
     self_writhe_matrix_gradients_into(A.points, gradients, writhe_workspace);
-    const auto rows = rows_of(A.dP_dq, scratch.rows_a);
-    detail::chain_rule_rows(gradients, rows, rows, true, p.dT_dq);  // both segments move with J
     p.w = triangle_sum(p.T);
     if (p.needs_sum) {
       writhe_sum_gradient(gradients, A.dP_dq, A.dP_dq, true, true, p.columns, p.dw_dq, scratch.dw_dP_a,
@@ -379,14 +379,85 @@ inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool 
     prediction_error = std::max(prediction_error, (p.T - p.predicted).cwiseAbs().maxCoeff());
   }
   writhe_matrix_gradients_into(A.points, B.points, gradients, writhe_workspace);
-  // a's columns, then b's (eq. (9)'s J_T on the pair's own coordinates)
-  detail::chain_rule_rows(gradients, rows_of(A.dP_dq, scratch.rows_a), rows_of(B.dP_dq, scratch.rows_b),
-                          false, p.dT_dq);
   p.w = p.T.sum();
   if (p.needs_sum) {
     writhe_sum_gradient(gradients, A.dP_dq, B.dP_dq, false, false, p.columns, p.dw_dq, scratch.dw_dP_a,
                         scratch.dw_dP_b, scratch.compact_dw_dq);
   }
+}
+
+/// dT_dq of an evaluated pair into out (eq. (9)'s J_T on the pair's own coordinates: a's
+/// columns, then b's; a self pair's both segments move with the chain's J) by the chain rule on
+/// the gradient blocks and the chains' row-major dP_dq (prepare_chain_rows).
+template <class Scalar>
+inline void pair_jacobian_into(const StepModel<Scalar>& model, const Pair<Scalar>& p,
+                               RowMajorMatrix<Scalar>& out) {
+  const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
+  const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+  detail::chain_rule_rows(p.dT_dP, A.dP_dq_rows, p.self ? A.dP_dq_rows : B.dP_dq_rows, p.self, out);
+}
+template <class Scalar>
+inline void form_pair_jacobian(const StepModel<Scalar>& model, Pair<Scalar>& p) {
+  pair_jacobian_into(model, p, p.dT_dq);
+  p.dT_dq_current = true;
+}
+
+/// Whether the QP assembled next (StepQpAssembly::assemble with `relaxed`) reads pair p's dT_dq:
+/// its tracking rows, or a penetration row the drop rule keeps. The rule keeps row (i, j) unless
+/// |T_ij| + reach < the backed-off bound (and nothing tightened it); reach = 1.01 max_step
+/// ||row of dT_dq||_1 is bounded here without the row, by the triangle inequality over its
+/// twelve terms: sum_e |g_e| ||row e of dP_dq||_1 (inflated by the rounding of both sums), so
+/// a pair this calls unread has every row dropped by the rule as well.
+template <class Scalar>
+inline bool jacobian_read(const StepModel<Scalar>& model, const Pair<Scalar>& p,
+                          const StepSettings<Scalar>& settings, bool relaxed) {
+  if (p.kind == PairKind::Tracking) return true;
+  if (!p.bounded) return false;
+  const Scalar step = settings.max_step;
+  if (!settings.drop_inactive_rows || !(step < std::numeric_limits<Scalar>::infinity())) return true;
+  if (!relaxed && (p.penetration_tightening.array() != Scalar(0)).any()) return true;
+  const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
+  const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
+  const Scalar backed_off =
+      std::max(settings.penetration_bound - settings.penetration_bound_margin, Scalar(0));
+  const Index terms = p.dT_dq.cols() + 16;
+  const Scalar inflate = Scalar(1) + Scalar(4 * terms) * std::numeric_limits<Scalar>::epsilon();
+  const Index ld = p.dT_dP.g.rows();
+  const Scalar* g = p.dT_dP.g.data();
+  const Scalar* na = A.dP_dq_row_sums.data();
+  const Scalar* nb = B.dP_dq_row_sums.data();
+  for (Index j = 0; j < p.n2; ++j) {
+    for (Index i = 0; i < p.n1; ++i) {
+      const Index r = i + p.n1 * j;
+      Scalar sum(0);
+      for (int x = 0; x < 6; ++x) {  // points i, i + 1 of a: rows 3i .. 3i + 5
+        sum += std::abs(g[r + x * ld]) * na[3 * i + x];
+      }
+      for (int x = 0; x < 6; ++x) {  // points j, j + 1 of b
+        sum += std::abs(g[r + (6 + x) * ld]) * nb[3 * j + x];
+      }
+      const Scalar reach = sum * inflate * step * Scalar(1.01);
+      if (!(std::abs(p.T(i, j)) + reach < backed_off)) return true;  // NaN: read
+    }
+  }
+  return false;
+}
+
+/// Forms dT_dq of every evaluated pair whose next QP reads it (jacobian_read) and that does not
+/// have this frame's yet; the others stay unformed (their rows are all dropped). Returns the
+/// number it formed.
+template <class Scalar>
+inline Index form_needed_jacobians(StepModel<Scalar>& model, const StepSettings<Scalar>& settings,
+                                   bool relaxed) {
+  Index formed = 0;
+  for (Pair<Scalar>& p : model.pairs) {
+    if (p.skipped || p.dT_dq_current || (p.self && !p.uses_writhe())) continue;
+    if (jacobian_read(model, p, settings, relaxed)) {
+      form_pair_jacobian(model, p);
+      ++formed;
+    }
+  }
+  return formed;
 }
 
 /// A pair skipped by the far-pair rule: no writhe computed, its rows ignored this frame.
@@ -670,8 +741,9 @@ class StepQpAssembly {
     const Scalar backed_off = std::max(s - settings.penetration_bound_margin, Scalar(0));
     const Scalar step = settings.max_step;
     const Index r = pair.n1 * pair.n2;
-    if (pair.skipped) {
-      // far-pair rule: free rows, not read by the solver; C keeps finite stale values there
+    if (pair.skipped || !pair.dT_dq_current) {
+      // far-pair rule, or every row dropped by the rule (form_needed_jacobians left dT_dq
+      // unformed): free rows, not read by the solver; C keeps finite stale values there
       p.l.segment(c_row, r).setConstant(-inf);
       p.u.segment(c_row, r).setConstant(inf);
       dropped_rows_ += r;
