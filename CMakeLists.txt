@@ -138,6 +138,12 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   # warnings inside Eigen's vectorised reductions and its own avx512fintrin.h.
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     target_compile_options(topocoords_warnings INTERFACE -Wno-maybe-uninitialized)
+    # ... and at -O2 a false "used uninitialized" in avx512fintrin.h's _mm512_undefined_pd
+    # (GCC bug 105593, gcc 12.2), inlined into Eigen's AVX-512 ptranspose: the native-o2
+    # preset's instantiation library did not build. clang (the sanitizer preset) keeps the check.
+    if(CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+      target_compile_options(topocoords_warnings INTERFACE -Wno-uninitialized)
+    endif()
   endif()
 endif()
 
