@@ -83,9 +83,10 @@ struct ColumnLayout {
 
 /// Per-slot scratch (detail::run_tasks: one per thread, or per task of a ParallelFor): the
 /// column arrays (ColumnLayout), the risky vectors of the current column and the counts of the
-/// call's tasks run in the slot. Grown once, never shrunk.
+/// call's tasks run in the slot. Grown once, never shrunk. Cache-line aligned: the slots sit
+/// side by side in a vector and two threads write their own slot's counts and staged lanes.
 template <class T>
-struct WritheColumnScratch {
+struct alignas(64) WritheColumnScratch {
   AlignedVector<T> buf;                   // ColumnLayout<T>::size, zero-filled
   std::vector<std::int32_t> risky_chunk;  // first row of each vector with risky lanes
   std::vector<std::uint32_t> risky_bits;  // and its lane mask
