@@ -153,6 +153,21 @@ void check_linear_bounds(TopologyStep<S>& step, int task, const VecX<S>& dq, S s
   }
 }
 
+/// Largest |central difference of T(a, c2) over q - the step's writhe_jacobian J| (25 x nq).
+double jacobian_fd_error(Setup<double>& su, const VecX<double>& q,
+                         const topocoords::PointChain<double>& c2, const MatX<double>& J) {
+  const double h = 1e-6;
+  double err = 0;
+  for (Eigen::Index k = 0; k < su.scene.nq(); ++k) {
+    VecX<double> qp = q, qm = q;
+    qp(k) += h;
+    qm(k) -= h;
+    const MatX<double> fd = (su.scene.writhe(qp, su.scene.a, c2) - su.scene.writhe(qm, su.scene.a, c2)) / (2 * h);
+    for (Eigen::Index r = 0; r < 25; ++r) err = std::max(err, std::abs(fd(r % 5, r / 5) - J(r, k)));
+  }
+  return err;
+}
+
 }  // namespace
 
 TEST_CASE("step: d vec(T)/dq matches central differences (full and compact Jacobians)") {
@@ -169,19 +184,7 @@ TEST_CASE("step: d vec(T)/dq matches central differences (full and compact Jacob
       const auto& c2 = task == su.track ? su.scene.b : su.scene.g;
       REQUIRE(J.rows() == 25);
       REQUIRE(J.cols() == su.scene.nq());
-      const double h = 1e-6;
-      double err = 0;
-      for (Eigen::Index k = 0; k < su.scene.nq(); ++k) {
-        VecX<double> qp = q, qm = q;
-        qp(k) += h;
-        qm(k) -= h;
-        const MatX<double> Tp = su.scene.writhe(qp, su.scene.a, c2);
-        const MatX<double> Tm = su.scene.writhe(qm, su.scene.a, c2);
-        const MatX<double> fd = (Tp - Tm) / (2 * h);
-        for (Eigen::Index r = 0; r < 25; ++r) {
-          err = std::max(err, std::abs(fd(r % 5, r / 5) - J(r, k)));
-        }
-      }
+      const double err = jacobian_fd_error(su, q, c2, J);
       CAPTURE(compact, task, err);
       CHECK(err < 1e-7);
     }
@@ -210,18 +213,7 @@ TEST_CASE("step: a pair whose rows all drop is not given a Jacobian, and its row
     REQUIRE(rep.jacobians_formed <= 2);
     const MatX<double>& J = su.step.writhe_jacobian(su.guard);
     const MatX<double>& T = su.step.writhe(su.guard);
-    const double h = 1e-6;
-    double err = 0;
-    for (Eigen::Index k = 0; k < su.scene.nq(); ++k) {
-      VecX<double> qp = q, qm = q;
-      qp(k) += h;
-      qm(k) -= h;
-      const MatX<double> fd =
-          (su.scene.writhe(qp, su.scene.a, su.scene.g) - su.scene.writhe(qm, su.scene.a, su.scene.g)) /
-          (2 * h);
-      for (Eigen::Index r = 0; r < 25; ++r) err = std::max(err, std::abs(fd(r % 5, r / 5) - J(r, k)));
-    }
-    CHECK(err < 1e-7);
+    CHECK(jacobian_fd_error(su, q, su.scene.g, J) < 1e-7);
     if (rep.jacobians_formed == 2) {
       ++formed_both;
       continue;
