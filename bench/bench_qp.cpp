@@ -598,6 +598,39 @@ void BM_SuiteBuiltIn(benchmark::State& state, std::size_t which, bool warm) {
   report_suite(state, suite.problems.size(), iterations, active);
 }
 
+/// Hot starts (QpStart::WarmSameMatrices): problem i after its predecessor, which has the same
+/// H and C (the Random suite: g and the bounds moved by 1 %). Each iteration solves the
+/// predecessor untimed, so that the solver holds its factor of H and its final working set, then
+/// times problem i seeded by the predecessor's active set.
+void BM_SuiteHot(benchmark::State& state, std::size_t which) {
+  const Suite& suite = suites()[which];
+  DualActiveSetSolver<double> solver;
+  QpSettings<double> settings;
+  std::vector<QpResult<double>> answers;
+  for (const QpProblem<double>& p : suite.problems) answers.push_back(solver.solve(p, settings));
+  QpResult<double> result, seed;
+  double iterations = 0, active = 0;
+  for (std::size_t i = 0; i < suite.problems.size(); ++i) {
+    solver.solve_into(suite.predecessors[i], settings, seed, QpStart::Cold);
+    result.active_set = seed.active_set;
+    solver.solve_into(suite.problems[i], settings, result, QpStart::WarmSameMatrices);
+    check_same(result, answers[i]);
+    iterations += result.iterations;
+    active += static_cast<double>(result.active_set.size());
+  }
+  for (auto _ : state) {
+    for (std::size_t i = 0; i < suite.problems.size(); ++i) {
+      state.PauseTiming();
+      solver.solve_into(suite.predecessors[i], settings, seed, QpStart::Cold);
+      result.active_set = seed.active_set;
+      state.ResumeTiming();
+      solver.solve_into(suite.problems[i], settings, result, QpStart::WarmSameMatrices);
+      benchmark::DoNotOptimize(result.x.data());
+    }
+  }
+  report_suite(state, suite.problems.size(), iterations, active);
+}
+
 void BM_SuiteTextbook(benchmark::State& state, std::size_t which) {
   const Suite& suite = suites()[which];
   std::vector<QpProblem<double>> dense;
@@ -738,6 +771,10 @@ void register_all() {
     benchmark::RegisterBenchmark(("Baseline/GoldfarbIdnani/" + tag).c_str(), BM_SuiteTextbook, id);
     benchmark::RegisterBenchmark(("DualActiveSet/Cold/" + tag).c_str(), BM_SuiteBuiltIn, id, false);
     benchmark::RegisterBenchmark(("DualActiveSet/Warm/" + tag).c_str(), BM_SuiteBuiltIn, id, true);
+    // H changes from frame to frame in the eq. (9) sequences: a hot start applies to Random only
+    if (tag.rfind("Random", 0) == 0) {
+      benchmark::RegisterBenchmark(("DualActiveSet/Hot/" + tag).c_str(), BM_SuiteHot, id);
+    }
 #if defined(TOPOCOORDS_BENCH_HAVE_IPOPT)
     benchmark::RegisterBenchmark(("Ipopt/Cold/" + tag).c_str(), BM_SuiteIpopt, id);
 #endif

@@ -358,6 +358,113 @@ TEST_CASE("qp: warm start gives the same answer in fewer iterations", "[qp]") {
   CHECK(warm_total * 4 < cold_total);
 }
 
+TEST_CASE("qp: a hot start (QpStart::WarmSameMatrices) gives the warm start's answer", "[qp]") {
+  // Sequences of "frames" with the same H, A and C and moving g and bounds, each solved from the
+  // previous answer: hot by one solver, warm by another. Dense H and diag(d) + J'J, equality
+  // rows, simple bounds; frames whose seed no longer fits (a bound moved past the other side of
+  // an active row) take the path without reuse.
+  std::mt19937_64 rng(4343);
+  std::normal_distribution<double> gauss(0, 1);
+  int frames = 0, other_iterations = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    RandomQpShape shape;
+    shape.n = 8 + static_cast<int>(rng() % 40);
+    shape.mi = 10 + static_cast<int>(rng() % 60);
+    shape.me = static_cast<int>(rng() % 4);
+    shape.cond = 100;
+    shape.bounds = trial % 2 == 0;
+    auto p = random_qp<double>(rng, shape);
+    if (trial % 3 == 1) {  // the same H as diag(d) + J'J
+      Eigen::LLT<Eigen::MatrixXd> llt(p.H - 0.5 * Eigen::MatrixXd::Identity(shape.n, shape.n) *
+                                                p.H.diagonal().minCoeff());
+      if (llt.info() == Eigen::Success) {
+        p.hessian_form = QpHessianForm::DiagonalPlusGram;
+        p.J = llt.matrixU();
+        p.d = Eigen::VectorXd::Constant(shape.n, 0.5 * p.H.diagonal().minCoeff());
+        p.H.resize(0, 0);
+      }
+    }
+    DualActiveSetSolver<double> hot_solver, warm_solver;
+    QpResult<double> hot = hot_solver.solve(p), warm = warm_solver.solve(p);
+    REQUIRE(hot.status == QpStatus::Solved);
+    for (int f = 0; f < 5; ++f) {
+      for (Eigen::Index i = 0; i < p.g.size(); ++i) p.g(i) += 2e-2 * gauss(rng) * (1 + std::abs(p.g(i)));
+      for (Eigen::Index i = 0; i < p.l.size(); ++i) {
+        const double shift = 1e-2 * gauss(rng);
+        p.l(i) += shift;
+        p.u(i) += shift;
+      }
+      CAPTURE(trial, f);
+      REQUIRE(hot_solver.solve_into(p, QpSettings<double>(), hot, QpStart::WarmSameMatrices) == QpStatus::Solved);
+      REQUIRE(warm_solver.solve_into(p, QpSettings<double>(), warm, QpStart::Warm) == QpStatus::Solved);
+      CHECK((hot.x - warm.x).lpNorm<Eigen::Infinity>() <= 1e-9 * (1 + warm.x.norm()));
+      CHECK(relative_kkt(p, hot).worst() <= 1e-9);
+      if (hot.iterations != warm.iterations) ++other_iterations;  // the same start, to rounding
+      ++frames;
+    }
+  }
+  CHECK(frames == 200);
+  CHECK(other_iterations <= 10);
+}
+
+TEST_CASE("qp: a hot start whose matrices did change is solved again, not trusted", "[qp]") {
+  std::mt19937_64 rng(4444);
+  int reused_wrong = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    RandomQpShape shape;
+    shape.n = 10 + static_cast<int>(rng() % 30);
+    shape.mi = 20 + static_cast<int>(rng() % 40);
+    shape.bounds = trial % 2 == 0;
+    const auto p = random_qp<double>(rng, shape);
+    auto changed = p;  // the caller's promise is false: H is not the previous one
+    changed.H *= 3.0;
+    const QpResult<double> truth = DualActiveSetSolver<double>().solve(changed);
+    REQUIRE(truth.status == QpStatus::Solved);
+    DualActiveSetSolver<double> solver;
+    QpResult<double> r = solver.solve(p);
+    REQUIRE(r.status == QpStatus::Solved);
+    CAPTURE(trial);
+    // Checked (the default): the answer of the problem as given.
+    REQUIRE(solver.solve_into(changed, QpSettings<double>(), r, QpStart::WarmSameMatrices) == QpStatus::Solved);
+    CHECK((r.x - truth.x).lpNorm<Eigen::Infinity>() <= 1e-9 * (1 + truth.x.norm()));
+    CHECK(relative_kkt(changed, r).worst() <= 1e-9);
+    // Unchecked (verify_solution = false), as documented the promise is taken: the kept factor
+    // of the old H gives another x. (This also shows that the reuse takes place.)
+    QpSettings<double> unchecked;
+    unchecked.verify_solution = false;
+    QpResult<double> u = solver.solve(p);
+    REQUIRE(u.status == QpStatus::Solved);
+    solver.solve_into(changed, unchecked, u, QpStart::WarmSameMatrices);
+    if (u.status != QpStatus::Solved || (u.x - truth.x).lpNorm<Eigen::Infinity>() > 1e-6 * (1 + truth.x.norm()))
+      ++reused_wrong;
+  }
+  CHECK(reused_wrong >= 15);
+}
+
+TEST_CASE("qp: a hot start after a problem of other sizes is a warm start", "[qp]") {
+  std::mt19937_64 rng(4545);
+  RandomQpShape a, b;
+  a.n = 12;
+  a.mi = 20;
+  b.n = 15;
+  b.mi = 20;
+  const auto pa = random_qp<double>(rng, a), pb = random_qp<double>(rng, b);
+  DualActiveSetSolver<double> solver;
+  REQUIRE(solver.solve(pa).status == QpStatus::Solved);
+  QpResult<double> r = DualActiveSetSolver<double>().solve(pb);
+  const QpResult<double> truth = r;
+  REQUIRE(solver.solve_into(pb, QpSettings<double>(), r, QpStart::WarmSameMatrices) == QpStatus::Solved);
+  CHECK((r.x - truth.x).lpNorm<Eigen::Infinity>() <= 1e-10 * (1 + truth.x.norm()));
+  // A failed solve in between leaves nothing to reuse.
+  auto bad = pb;
+  bad.g(0) = std::numeric_limits<double>::quiet_NaN();
+  QpResult<double> junk = truth;
+  CHECK(solver.solve_into(bad, QpSettings<double>(), junk, QpStart::WarmSameMatrices) == QpStatus::InvalidInput);
+  r = truth;
+  REQUIRE(solver.solve_into(pb, QpSettings<double>(), r, QpStart::WarmSameMatrices) == QpStatus::Solved);
+  CHECK((r.x - truth.x).lpNorm<Eigen::Infinity>() <= 1e-10 * (1 + truth.x.norm()));
+}
+
 TEST_CASE("qp: a warm start that does not fit is ignored, never trusted", "[qp]") {
   std::mt19937_64 rng(5);
   RandomQpShape shape;

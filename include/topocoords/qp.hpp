@@ -123,8 +123,14 @@ struct QpSettings {
   Scalar verification_tolerance = std::sqrt(std::numeric_limits<Scalar>::epsilon());
 };
 
-/// How to start a solve from an existing result: from nothing, or from its active set.
-enum class QpStart { Cold, Warm };
+/// How to start a solve from an existing result: from nothing (Cold), or from its active set
+/// (Warm). WarmSameMatrices is Warm plus the caller's word that H (or d and J), A and C are the
+/// same as in the previous solve with this solver object, only g, the row bounds and the
+/// variable bounds having changed (a hot start, as in qpOASES): the built-in solver then keeps
+/// its factor of H and of the previous answer's working set instead of forming them again.
+/// Its answer is checked against the problem as given (QpSettings::verify_solution) and solved
+/// again without the reuse when the check fails. Other solvers take it as Warm.
+enum class QpStart { Cold, Warm, WarmSameMatrices };
 
 /// Which kind of constraint an active-set entry is.
 enum class QpConstraintKind : unsigned char {
@@ -329,8 +335,8 @@ QpResult<Scalar> qp_solve(Solver& solver, const QpProblem<Scalar>& problem,
 }
 
 /// Solves into `result` with any solver: allocation-free for solvers that have solve_into,
-/// else by assignment. With start == Warm the active set in `result` seeds the solve where the
-/// solver supports warm starts.
+/// else by assignment. With start == Warm (or WarmSameMatrices) the active set in `result` seeds
+/// the solve where the solver supports warm starts.
 template <class Solver, class Scalar>
 QpStatus qp_solve_into(Solver& solver, const QpProblem<Scalar>& problem,
                        const QpSettings<Scalar>& settings, QpResult<Scalar>& result,
@@ -340,7 +346,7 @@ QpStatus qp_solve_into(Solver& solver, const QpProblem<Scalar>& problem,
   if constexpr (qp_solver_has_solve_into_v<Solver, Scalar>) {
     return solver.solve_into(problem, settings, result, start);
   } else {
-    if (start == QpStart::Warm) {
+    if (start != QpStart::Cold) {
       result = qp_solve(solver, problem, settings, &result);
     } else {
       result = solver.solve(problem, settings);

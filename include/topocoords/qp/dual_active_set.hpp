@@ -67,7 +67,10 @@ class DualActiveSetSolver {
   }
 
   /// Solves into `result`, reusing its storage. With start == QpStart::Warm the active set
-  /// already in `result` (typically the previous frame's answer) seeds the solve.
+  /// already in `result` (typically the previous frame's answer) seeds the solve; with
+  /// QpStart::WarmSameMatrices (H, A and C unchanged since this solver's previous solve) the
+  /// factor of H and of the previous answer's working set are kept too, when the seed is that
+  /// working set (docs/qp.md, "Hot starts").
   /// (Defined after the class: not inline, so TOPOCOORDS_EXTERN_TEMPLATES can keep it out of a
   /// translation unit; see topocoords/instantiate.hpp.)
   QpStatus solve_into(const Problem& problem, const Settings& settings, Result& result,
@@ -140,6 +143,17 @@ class DualActiveSetSolver {
   Scalar path_length_ = 0;
   bool row_values_stale_ = true;
   const std::vector<QpActiveConstraint>* warm_set_ = nullptr;  // the caller's result.active_set
+
+  // What a WarmSameMatrices start may reuse (kept_valid_: the previous solve ended Solved): the
+  // factor of H in factor_, and basis_ / triangle_ (form kept_form_) of that solve's final
+  // working set, kept_ids_ with kept_signs_ in order, with the sizes and live rows it had.
+  bool kept_valid_ = false;
+  bool reusing_ = false;  // this solve's first iterate() takes the kept working set
+  Index kept_n_ = 0, kept_me_ = 0, kept_nb_ = 0, kept_count_ = 0;
+  QpHessianForm kept_hessian_form_ = QpHessianForm::Dense;
+  WorkingSetForm kept_form_ = WorkingSetForm::Orthonormal;
+  std::vector<Index> kept_ids_, kept_live_rows_;
+  Vector kept_signs_;
 
   static Scalar inf() { return std::numeric_limits<Scalar>::infinity(); }
 
@@ -320,6 +334,9 @@ class DualActiveSetSolver {
     active_rhs_.resize(n);
     multipliers_.resize(n);
     active_ids_.resize(at(n));
+    kept_ids_.reserve(at(n));
+    kept_signs_.resize(n);
+    kept_live_rows_.reserve(at(rows_of_c_));
     support_first_.resize(at(n));
     support_end_.resize(at(n));
     row_values_.resize(rows_of_c_);
@@ -751,7 +768,13 @@ class DualActiveSetSolver {
     }
     Index count = 0;
     const bool complete = collect_initial_candidates(count);
-    if (allow_gram && complete && count > 0 && factorize_in_gram_form(count)) {
+    const bool reuse = reusing_ && complete && kept_working_set_matches(count);
+    reusing_ = false;
+    if (reuse) {
+      active_count_ = count;  // basis_ and triangle_ are the previous answer's
+      form_ = kept_form_;
+      used_gram_form_ = form_ == WorkingSetForm::Gram;
+    } else if (allow_gram && complete && count > 0 && factorize_in_gram_form(count)) {
       active_count_ = count;
       form_ = WorkingSetForm::Gram;
       used_gram_form_ = true;
@@ -779,6 +802,37 @@ class DualActiveSetSolver {
       if (status != QpStatus::Solved) return status;
     }
     return dual_iteration();
+  }
+
+  // Whether the initial candidates (count of them, in active_ids_ / active_signs_) are the kept
+  // working set of the previous solve, in the same order and with the same signs.
+  bool kept_working_set_matches(Index count) const {
+    if (count != kept_count_) return false;
+    for (Index k = 0; k < count; ++k) {
+      if (active_ids_[at(k)] != kept_ids_[at(k)] || active_signs_(k) != kept_signs_(k)) return false;
+    }
+    return true;
+  }
+
+  // Whether this solve's sizes and live rows are those of the kept state.
+  bool kept_state_fits(const Problem& p) const {
+    return n_ == kept_n_ && me_ == kept_me_ && nb_ == kept_nb_ &&
+           p.hessian_form == kept_hessian_form_ && mi_ == static_cast<Index>(kept_live_rows_.size()) &&
+           std::equal(kept_live_rows_.begin(), kept_live_rows_.end(), live_rows_.begin());
+  }
+
+  // Records the final working set of a Solved answer for the next WarmSameMatrices start.
+  void keep_working_set(const Problem& p) {
+    kept_n_ = n_;
+    kept_me_ = me_;
+    kept_nb_ = nb_;
+    kept_hessian_form_ = p.hessian_form;
+    kept_form_ = form_;
+    kept_count_ = active_count_;
+    kept_ids_.assign(active_ids_.begin(), active_ids_.begin() + active_count_);
+    kept_signs_.head(active_count_) = active_signs_.head(active_count_);
+    kept_live_rows_.assign(live_rows_.begin(), live_rows_.begin() + mi_);
+    kept_valid_ = true;
   }
 
   // Scalar objective 1/2 x'Hx + g'x, with H x left in primal_direction_.
@@ -877,11 +931,14 @@ class DualActiveSetSolver {
   }
 
   QpStatus run(const Problem& problem, const Settings& settings, Result& result, QpStart start) {
+    const bool hot = start == QpStart::WarmSameMatrices && kept_valid_;
+    kept_valid_ = false;  // until this solve ends Solved
+    reusing_ = false;
     problem_ = &problem;
     iterations_ = 0;
     active_count_ = 0;
     // read in place: `result` is written only at the end
-    warm_set_ = start == QpStart::Warm && !result.active_set.empty() ? &result.active_set : nullptr;
+    warm_set_ = start != QpStart::Cold && !result.active_set.empty() ? &result.active_set : nullptr;
     QpStatus status = validate(settings);
     if (status != QpStatus::Solved) {
       fail(result, status);
@@ -906,11 +963,17 @@ class DualActiveSetSolver {
       write_result(result, status);
       return status;
     }
-    status = factor_.factorize(problem);
-    if (status == QpStatus::NumericalFailure) {
-      fail(result, status);
-      return status;
+    // A hot start keeps factor_ (H is the previous solve's) and, in the first iterate(), the
+    // previous answer's working set when the seed is that set.
+    const bool reuse = hot && warm_set_ != nullptr && kept_state_fits(problem);
+    if (!reuse) {
+      status = factor_.factorize(problem);
+      if (status == QpStatus::NumericalFailure) {
+        fail(result, status);
+        return status;
+      }
     }
+    reusing_ = reuse;
     if (n_ > 0) compute_unconstrained_minimiser();
     bool retry = false;
     status = iterate(true, retry);
@@ -922,16 +985,25 @@ class DualActiveSetSolver {
     for (int attempt = 0;; ++attempt) {
       if (status == QpStatus::NumericalFailure || !detail::all_finite(x_) ||
           !detail::all_finite(multipliers_.head(active_count_))) {
+        if (reuse) return run(problem, settings, result, QpStart::Warm);
         fail(result, QpStatus::NumericalFailure);
         return result.status;
       }
       write_result(result, status);
-      if (status != QpStatus::Solved || !settings.verify_solution || verify(result, settings)) return status;
+      if (status == QpStatus::Solved && (!settings.verify_solution || verify(result, settings))) {
+        keep_working_set(problem);
+        return status;
+      }
+      // A hot start's answer is solved again from a fresh factor of H (its promise may not
+      // have held), seeded by the active set it reached.
+      if (reuse) return run(problem, settings, result, QpStart::Warm);
+      if (status != QpStatus::Solved) return status;
       if (!gram_answer || attempt > 0) break;
       // The Gram form's answer failed the check: the one-by-one factorisation decides.
       status = iterate(false, retry);
       gram_answer = false;
     }
+    if (reuse) return run(problem, settings, result, QpStart::Warm);
     fail(result, QpStatus::NumericalFailure);
     return result.status;
   }

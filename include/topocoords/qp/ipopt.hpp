@@ -112,8 +112,8 @@ class IpoptQpSolver {
   }
 
   /// Solves into `result`, reusing its vectors. An interior-point method has no use for an
-  /// active set, so start == QpStart::Warm is solved like Cold. Allocates (Ipopt builds its
-  /// data structures on every solve).
+  /// active set, so start == QpStart::Warm (or WarmSameMatrices) is solved like Cold. Allocates
+  /// (Ipopt builds its data structures on every solve).
   QpStatus solve_into(const Problem& problem, const Settings& settings, Result& result,
                       QpStart /*start*/ = QpStart::Cold) noexcept {
     try {
