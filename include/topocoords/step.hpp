@@ -955,9 +955,7 @@ bool TopologyStepBase<Scalar>::trial_points(const Eigen::Ref<const Vector>& q, c
   if (points_at == nullptr) {
     for (Chain& c : model_.chains) {
       c.trial_points = c.points;
-      if (c.dP_dq.cols() == 0) continue;
-      for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
-      c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+      if (!detail::step_qp::chain_point_motion(c, dq)) continue;
       c.trial_points += Eigen::Map<const Matrix3X>(c.point_motion.data(), 3, c.num_points);
     }
     return true;
@@ -969,7 +967,7 @@ bool TopologyStepBase<Scalar>::trial_points(const Eigen::Ref<const Vector>& q, c
   for (std::size_t k = 0; ok && k < model_.chains.size(); ++k) {
     Chain& c = model_.chains[k];
     ok = callback_points_[k].rows() == 3 && callback_points_[k].cols() == c.num_points &&
-         callback_points_[k].allFinite();
+         detail::all_finite(callback_points_[k]);
     if (ok) c.trial_points = callback_points_[k];
   }
   return ok;

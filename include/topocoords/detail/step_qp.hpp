@@ -46,8 +46,8 @@ using Index = Eigen::Index;
 // ----- column maps: compact (a chain's or a pair's own coordinates) <-> full q -----
 
 /// out(j) = full(columns[j]).
-template <class Scalar>
-inline void gather_columns(const Vector<Scalar>& full, const std::vector<int>& columns,
+template <class Scalar, class Full>
+inline void gather_columns(const Eigen::MatrixBase<Full>& full, const std::vector<int>& columns,
                            Vector<Scalar>& out) {
   for (std::size_t j = 0; j < columns.size(); ++j) out(static_cast<Index>(j)) = full(columns[j]);
 }
@@ -484,6 +484,16 @@ inline void evaluate_writhe_tasks(StepModel<Scalar>& model) {
   }
 }
 
+/// c.point_motion = dP_dq dq (3N) for a full dq (nq entries), gathered on the chain's columns
+/// into c.dq_columns first; false (point_motion untouched) for a chain without columns.
+template <class Scalar, class DQ>
+inline bool chain_point_motion(Chain<Scalar>& c, const Eigen::MatrixBase<DQ>& dq) {
+  if (c.dP_dq.cols() == 0) return false;
+  gather_columns(dq, c.columns, c.dq_columns);
+  c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+  return true;
+}
+
 /// The first-order motion of every chain under dq (the QP's candidate, nq entries): dP_dq dq,
 /// each point's displacement |.| and the chain's largest.
 template <class Scalar, class DQ>
@@ -491,9 +501,7 @@ inline void update_point_motion(StepModel<Scalar>& model, const Eigen::MatrixBas
   for (Chain<Scalar>& c : model.chains) {
     c.displacement = Scalar(0);
     c.point_speed.setZero();
-    if (c.dP_dq.cols() == 0) continue;
-    for (std::size_t j = 0; j < c.columns.size(); ++j) c.dq_columns(static_cast<Index>(j)) = dq(c.columns[j]);
-    c.point_motion.noalias() = c.dP_dq * c.dq_columns;
+    if (!chain_point_motion(c, dq)) continue;
     for (Index k = 0; k < c.num_points; ++k) {
       c.point_speed(k) = c.point_motion.template segment<3>(3 * k).norm();
       c.displacement = std::max(c.displacement, c.point_speed(k));
@@ -912,12 +920,10 @@ class StepQpAssembly {
 template <class Scalar>
 inline void predict_pairs(StepModel<Scalar>& model, const Vector<Scalar>& dq, bool solved) {
   for (Chain<Scalar>& c : model.chains) {
-    if (c.dP_dq.cols() == 0) {
+    if (!chain_point_motion(c, dq)) {
       c.motion_by_point.setZero();
       continue;
     }
-    gather_columns(dq, c.columns, c.dq_columns);
-    c.point_motion.noalias() = c.dP_dq * c.dq_columns;
     c.motion_by_point = Eigen::Map<const Matrix3X<Scalar>>(c.point_motion.data(), 3, c.num_points).transpose();
   }
   for (Pair<Scalar>& p : model.pairs) {
