@@ -32,6 +32,13 @@
 #define TOPOCOORDS_BENCH_HAVE_PARALLEL 0
 #endif
 
+#if __has_include("topocoords/kernel_target.hpp")
+#define TOPOCOORDS_BENCH_HAVE_TARGETS 1
+#include "topocoords/kernel_target.hpp"
+#else
+#define TOPOCOORDS_BENCH_HAVE_TARGETS 0
+#endif
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -356,6 +363,79 @@ void BM_small_plain_loop(benchmark::State& state) {
   set_pair_rate(state, static_cast<double>(kFrames) * (N - 1) * (N - 1));
 }
 BENCHMARK(BM_small_plain_loop)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
+
+#if TOPOCOORDS_BENCH_HAVE_TARGETS
+// ----- each kernel target of the build in one binary (topocoords/kernel_target.hpp) -----------
+
+/// Runs the kernels with one target for the row's duration (then back to the automatic choice).
+class TargetScope {
+ public:
+  explicit TargetScope(topocoords::KernelTarget t)
+      : before_(topocoords::writhe_kernel_target()), ok_(topocoords::set_writhe_kernel_target(t)) {}
+  ~TargetScope() { topocoords::set_writhe_kernel_target(before_); }
+  TargetScope(const TargetScope&) = delete;
+  TargetScope& operator=(const TargetScope&) = delete;
+  bool ok() const { return ok_; }
+
+ private:
+  topocoords::KernelTarget before_;
+  bool ok_;
+};
+
+/// writhe_matrix_into at n x n with target 0 (Build: the translation unit's flags), 1 (Avx2Fma)
+/// or 2 (Avx512), on chain-like (random = 0) or random-segment (random = 1) input; n = 8 is the
+/// character-sized case (256 frames of 8 x 8 points, as BM_small_writhe_matrix). A target the
+/// build or the CPU does not have is reported as an error row.
+template <class S>
+void BM_writhe_matrix_target(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const bool random = state.range(1) != 0;
+  TargetScope scope(static_cast<topocoords::KernelTarget>(state.range(2)));
+  if (!scope.ok()) {
+    state.SkipWithError("target not available in this build or on this CPU");
+    return;
+  }
+  topocoords::WritheWorkspace<S> ws;
+  if (n <= 16) {
+    const auto chains = small_chains(100, n);
+    std::vector<Eigen::Matrix<S, 3, Eigen::Dynamic>> c;
+    for (const auto& m : chains) {
+      c.push_back(m.template cast<S>());
+    }
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
+        Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n - 1, n - 1);
+    for (auto _ : state) {
+      S acc = 0;
+      for (std::size_t f = 0; f < kFrames; ++f) {
+        topocoords::writhe_matrix_into(c[2 * f], c[2 * f + 1], T, ws);
+        acc += T(0, 0);
+      }
+      benchmark::DoNotOptimize(acc);
+    }
+    set_pair_rate(state, static_cast<double>(kFrames) * (n - 1) * (n - 1));
+    return;
+  }
+  const auto P1 = random ? random_points<S>(5, n + 1) : random_walk<S>(3, n, chain_step(n));
+  const auto P2 = random ? random_points<S>(6, n + 1) : random_walk<S>(4, n, chain_step(n));
+  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
+      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n, n);
+  for (auto _ : state) {
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    benchmark::DoNotOptimize(T.data());
+  }
+  set_pair_rate(state, double(n) * n);
+  set_lane_counters(state, ws, double(n) * n);
+}
+BENCHMARK_TEMPLATE(BM_writhe_matrix_target, double)
+    ->ArgNames({"n", "random", "target"})
+    ->ArgsProduct({{1000}, {0, 1}, {0, 1, 2}})
+    ->ArgsProduct({{8}, {0}, {0, 1, 2}})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_TEMPLATE(BM_writhe_matrix_target, float)
+    ->ArgNames({"n", "random", "target"})
+    ->ArgsProduct({{1000}, {0, 1}, {0, 1, 2}})
+    ->Unit(benchmark::kMicrosecond);
+#endif
 
 /// segment_gli per pair over the same frames (the library's scalar kernel).
 void BM_small_segment_gli_loop(benchmark::State& state) {

@@ -4,6 +4,11 @@
 
 #include <string>
 
+#if __has_include("topocoords/kernel_target.hpp")
+#include "topocoords/kernel_target.hpp"
+#define TOPOCOORDS_BENCH_LABEL_TARGET 1
+#endif
+
 #define TOPOCOORDS_BENCH_STR2(x) #x
 #define TOPOCOORDS_BENCH_STR(x) TOPOCOORDS_BENCH_STR2(x)
 
@@ -34,6 +39,19 @@ inline std::string build_label() {
 #endif
 #if defined(__FMA__)
   s += "+fma";
+#endif
+#if defined(TOPOCOORDS_BENCH_LABEL_TARGET)
+  // The kernel target the row ran with (topocoords/kernel_target.hpp).
+  switch (topocoords::writhe_kernel_target()) {
+    case topocoords::KernelTarget::Avx2Fma:
+      s += " kernel:avx2+fma";
+      break;
+    case topocoords::KernelTarget::Avx512:
+      s += " kernel:avx512";
+      break;
+    default:
+      s += " kernel:build";
+  }
 #endif
   return s;
 }

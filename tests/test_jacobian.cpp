@@ -15,9 +15,11 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "support/counting_new.hpp"
 #include "topocoords/jacobian.hpp"
+#include "topocoords/kernel_target.hpp"
 #include "topocoords/parallel.hpp"
 
 namespace {
@@ -371,6 +373,55 @@ TEST_CASE("writhe gradients: batched kernel equals segment_gli_gradient (double,
   const auto Gs = topocoords::writhe_matrix_gradients(Mat3X(std::ldexp(1.0, 300) * P1),
                                                       Mat3X(std::ldexp(1.0, 300) * P2));
   CHECK(Gs.g == std::ldexp(1.0, -300) * G.g);
+}
+
+TEST_CASE("writhe gradients: every kernel target equals segment_gli_gradient; targets agree",
+          "[jacobian][targets]") {
+  using topocoords::KernelTarget;
+  std::mt19937_64 rng(81);
+  Mat3X P1 = random_points(rng, 37), P2 = random_walk(rng, 45, 0.3);
+  P2.col(9) = P1.col(5);  // a shared point: exact zero rows
+  const Mat3X S = random_walk(rng, 60, 0.25);
+  const KernelTarget before = topocoords::writhe_kernel_target();
+  std::vector<MatX> pair, self;
+  for (const auto t : {KernelTarget::Build, KernelTarget::Avx2Fma, KernelTarget::Avx512}) {
+    if (!topocoords::set_writhe_kernel_target(t)) {
+      continue;  // not in this build or not on this CPU (test_writhe reports which)
+    }
+    CAPTURE(static_cast<int>(t));
+    const auto G = topocoords::writhe_matrix_gradients(P1, P2);
+    double worst = 0;
+    for (Eigen::Index j = 0; j < P2.cols() - 1; ++j) {
+      for (Eigen::Index i = 0; i < P1.cols() - 1; ++i) {
+        const Eigen::Matrix<double, 12, 1> g =
+            topocoords::segment_gli_gradient(P1.col(i), P1.col(i + 1), P2.col(j), P2.col(j + 1));
+        const Eigen::Matrix<double, 12, 1> b = G.g.row(i + (P1.cols() - 1) * j).transpose();
+        const double m = g.cwiseAbs().maxCoeff();
+        if (m == 0) {
+          CHECK(b.cwiseAbs().maxCoeff() == 0.0);
+        } else {
+          worst = std::max(worst, (b - g).cwiseAbs().maxCoeff() / m);
+        }
+      }
+    }
+    CAPTURE(worst);
+    CHECK(worst <= 1e-12);
+    pair.push_back(G.g);
+    self.push_back(topocoords::self_writhe_matrix_gradients(S).g);
+  }
+  topocoords::set_writhe_kernel_target(before);
+  REQUIRE(!pair.empty());
+  for (std::size_t k = 1; k < pair.size(); ++k) {
+    for (const auto* v : {&pair, &self}) {
+      const MatX& a = (*v)[0];
+      const MatX& b = (*v)[k];
+      for (Eigen::Index r = 0; r < a.rows(); ++r) {
+        const double m = a.row(r).cwiseAbs().maxCoeff();
+        CAPTURE(r, m);
+        CHECK((b.row(r) - a.row(r)).cwiseAbs().maxCoeff() <= 1e-12 * m);
+      }
+    }
+  }
 }
 
 TEST_CASE("writhe gradients: every size 1..14 x 1..14 equals segment_gli_gradient", "[jacobian]") {

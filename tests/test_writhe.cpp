@@ -22,6 +22,7 @@
 #include "oracles/gli_reference.hpp"
 #include "support/counting_new.hpp"
 #include "topocoords/detail/parallel.hpp"
+#include "topocoords/kernel_target.hpp"
 #include "topocoords/parallel.hpp"
 #include "topocoords/writhe.hpp"
 
@@ -970,52 +971,218 @@ TEST_CASE("writhe_matrix_into: no allocation once the workspace is warm", "[writ
   CHECK(ws.last_alternate() + ws.last_precise() + ws.last_recomputed() >= 0);
 }
 
+namespace {
+
+/// Runs the kernels with target t while alive (then the target before it).
+class TargetScope {
+ public:
+  explicit TargetScope(topocoords::KernelTarget t) : before_(topocoords::writhe_kernel_target()) {
+    REQUIRE(topocoords::set_writhe_kernel_target(t));
+  }
+  ~TargetScope() { topocoords::set_writhe_kernel_target(before_); }
+  TargetScope(const TargetScope&) = delete;
+  TargetScope& operator=(const TargetScope&) = delete;
+
+ private:
+  topocoords::KernelTarget before_;
+};
+
+/// The targets this build has on this CPU.
+std::vector<topocoords::KernelTarget> available_targets() {
+  std::vector<topocoords::KernelTarget> out;
+  for (auto t : {topocoords::KernelTarget::Build, topocoords::KernelTarget::Avx2Fma,
+                 topocoords::KernelTarget::Avx512}) {
+    if (topocoords::writhe_kernel_target_available(t)) {
+      out.push_back(t);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("kernel targets: choosing one, and what is available", "[writhe][targets]") {
+  using topocoords::KernelTarget;
+  CHECK(topocoords::writhe_kernel_target_available(KernelTarget::Build));
+  // Avx2Fma exists where the build dispatches to it (gcc / clang on x86-64 without -mavx2 -mfma)
+  // and the CPU has AVX2 and FMA; Avx512 likewise (without -mavx512f; AVX-512F).
+  CHECK(topocoords::writhe_kernel_target_available(KernelTarget::Avx2Fma) ==
+        (TOPOCOORDS_KERNEL_DISPATCH_AVX2 == 1 && topocoords::detail::cpu_has_avx2_fma()));
+  CHECK(topocoords::writhe_kernel_target_available(KernelTarget::Avx512) ==
+        (TOPOCOORDS_KERNEL_DISPATCH_AVX512 == 1 && topocoords::detail::cpu_has_avx512()));
+  const KernelTarget before = topocoords::writhe_kernel_target();
+  CHECK(topocoords::writhe_kernel_target_available(before));
+  for (const auto t : {KernelTarget::Build, KernelTarget::Avx2Fma, KernelTarget::Avx512}) {
+    CAPTURE(static_cast<int>(t));
+    if (topocoords::writhe_kernel_target_available(t)) {
+      TargetScope scope(t);
+      CHECK(topocoords::writhe_kernel_target() == t);
+    } else {
+      // Not available: refused, nothing changed.
+      CHECK_FALSE(topocoords::set_writhe_kernel_target(t));
+      CHECK(topocoords::writhe_kernel_target() == before);
+    }
+    CHECK(topocoords::writhe_kernel_target() == before);
+  }
+  const std::size_t n = available_targets().size();
+  if (n == 1) {
+    WARN("only KernelTarget::Build in this build on this CPU: the per-target checks run it alone");
+  }
+}
+
+TEST_CASE("kernel targets: every target meets the accuracy bar; the targets agree",
+          "[writhe][targets]") {
+  std::mt19937_64 rng(71);
+  const Mat3X W1 = random_walk(rng, 130, 0.2);
+  const Mat3X W2 = random_walk(rng, 97, 0.2);
+  const Mat3X R1 = random_points(rng, 61);
+  Mat3X R2 = random_points(rng, 43);
+  Mat3X B = random_walk(rng, 40, 0.3);
+  B(1, 17) = std::numeric_limits<double>::quiet_NaN();
+  std::vector<Eigen::MatrixXd> chain, random, self, bad;
+  std::vector<Eigen::MatrixXf> single;
+  for (const auto t : available_targets()) {
+    TargetScope scope(t);
+    CAPTURE(static_cast<int>(t));
+    topocoords::WritheWorkspace<double> ws;
+    Eigen::MatrixXd T(130, 96);
+    topocoords::writhe_matrix_into(W1, W2.leftCols(97), T, ws);
+    Errors e = compare_entries(W1, W2.leftCols(97), T);
+    CHECK(e.vs_ref <= kRefBar);
+    CHECK(e.vs_gli <= kBar);
+    chain.push_back(T);
+    // Random segments go through every fallback tier.
+    Eigen::MatrixXd Tr(60, 42);
+    topocoords::writhe_matrix_into(R1, R2, Tr, ws);
+    CHECK(ws.last_alternate() > 0);
+    CHECK(ws.last_precise() > 0);
+    e = compare_entries(R1, R2, Tr);
+    CHECK(e.vs_ref <= kRefBar);
+    CHECK(e.vs_gli <= 2 * kBar);
+    random.push_back(Tr);
+    const Eigen::MatrixXd S = self_writhe_matrix(W1);
+    CHECK(S == S.transpose());
+    self.push_back(S);
+    // NaN exactly on the segments of the non-finite point (16, 17).
+    const Eigen::MatrixXd Tb = writhe_matrix(B, W2);
+    for (Eigen::Index i = 0; i < Tb.rows(); ++i) {
+      for (Eigen::Index j = 0; j < Tb.cols(); ++j) {
+        CHECK(std::isnan(Tb(i, j)) == (i == 16 || i == 17));
+      }
+    }
+    bad.push_back(Tb);
+    single.push_back(writhe_matrix(W1.cast<float>(), W2.cast<float>()));
+    // Bitwise the same on a second call and with the parallel path.
+    CHECK(writhe_matrix(R1, R2) == Tr);
+    topocoords::WritheWorkspace<double> par;
+    topocoords::ParallelSettings ps;
+    ps.threads = 2;
+    ps.min_pairs = 1;
+    par.set_parallel(ps);
+    Eigen::MatrixXd Tp(60, 42);
+    topocoords::writhe_matrix_into(R1, R2, Tp, par);
+    CHECK(Tp == Tr);
+  }
+  // Any two targets: within the bar of each other (they round differently: FMA, vector width).
+  for (std::size_t k = 1; k < chain.size(); ++k) {
+    CHECK((chain[k] - chain[0]).cwiseAbs().maxCoeff() <= 2 * kBar);
+    CHECK((random[k] - random[0]).cwiseAbs().maxCoeff() <= 4 * kBar);
+    CHECK((self[k] - self[0]).cwiseAbs().maxCoeff() <= 2 * kBar);
+    CHECK((single[k] - single[0]).cwiseAbs().maxCoeff() <=
+          64 * std::numeric_limits<float>::epsilon());
+    const Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic> nan0 = bad[0].array().isNaN();
+    CHECK((bad[k].array().isNaN() == nan0).all());
+  }
+}
+
+namespace {
+
+/// What tests/support/kernel_lanes.inl measures at one target's width.
+struct LaneSweep {
+  int width = 0;
+  double atan2_ulp_pi = 0;    // max |atan2_lanes - atan2| / (eps pi)
+  double atan2_rel = 0;       // max relative error / eps where |atan2| < 0.5
+  double lane_vs_scalar = 0;  // max |lane - scalar lane| / (eps pi)
+  bool zeros_ok = true;       // atan2(+-0, +-0) == 0 in every lane
+  bool two_prod_exact = true;
+};
+
+}  // namespace
+
+#define TOPOCOORDS_TEST_LANES_NS lanes_build
+#define TOPOCOORDS_TEST_LANES_KERNEL topocoords::detail
+#include "support/kernel_lanes.inl"
+#undef TOPOCOORDS_TEST_LANES_NS
+#undef TOPOCOORDS_TEST_LANES_KERNEL
+// The same checks compiled for each dispatched target, as detail/writhe_dispatch.hpp compiles
+// the kernels; called only where the CPU has it.
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#endif
+#define TOPOCOORDS_TEST_LANES_NS lanes_avx2_fma
+#define TOPOCOORDS_TEST_LANES_KERNEL topocoords::detail::avx2_fma
+#include "support/kernel_lanes.inl"  // NOLINT(readability-duplicate-include)
+#undef TOPOCOORDS_TEST_LANES_NS
+#undef TOPOCOORDS_TEST_LANES_KERNEL
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx512f,avx2,fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx2,fma")
+#endif
+#define TOPOCOORDS_TEST_LANES_NS lanes_avx512
+#define TOPOCOORDS_TEST_LANES_KERNEL topocoords::detail::avx512
+#include "support/kernel_lanes.inl"  // NOLINT(readability-duplicate-include)
+#undef TOPOCOORDS_TEST_LANES_NS
+#undef TOPOCOORDS_TEST_LANES_KERNEL
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+#endif
+
 TEST_CASE("kernel building blocks: atan2 on every SIMD width, pair arithmetic, power-of-two scale",
           "[writhe][kernel]") {
-  using topocoords::detail::atan2_lanes;
   std::mt19937_64 rng(35);
   std::uniform_real_distribution<double> ud(-1, 1), ue(-30, 30);
-  // atan2 against long double's, in units of the double ulp of pi (the reduction's scale) and
-  // relative to |atan2| for small angles.
   using O = topocoords::detail::KernelOps<double>;
   using O1 = topocoords::detail::simd::Ops1<double>;
   constexpr int W = O::width;
-  double worst_abs = 0, worst_rel = 0;
-  for (int k = 0; k < 20000; ++k) {
-    alignas(64) double y[W], x[W], r[W];
-    for (int l = 0; l < W; ++l) {
-      y[l] = ud(rng) * std::pow(2.0, ue(rng));
-      x[l] = ud(rng) * std::pow(2.0, ue(rng));
-      if (k % 7 == 0) {
-        x[l] = (l % 2 ? 1 : -1) * std::abs(y[l]);  // |y| == |x|
-      }
+  // atan2 at the full vector width of every target, against long double's, in units of the
+  // double ulp of pi (the reduction's scale) and relative to |atan2| for small angles.
+  for (const auto t : available_targets()) {
+    CAPTURE(static_cast<int>(t));
+    LaneSweep sweep = lanes_build::lane_sweep(35);
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+    if (t == topocoords::KernelTarget::Avx2Fma) {
+      sweep = lanes_avx2_fma::lane_sweep(35);
     }
-    O::store(r, atan2_lanes<O, double>(O::load(y), O::load(x)));
-    for (int l = 0; l < W; ++l) {
-      const long double ref = std::atan2(static_cast<long double>(y[l]), static_cast<long double>(x[l]));
-      const double one = atan2_lanes<O1, double>(O1::set1(y[l]), O1::set1(x[l])).v;
-      const double err = static_cast<double>(std::abs(static_cast<long double>(r[l]) - ref));
-      worst_abs = std::max(worst_abs, err / (kEps * kPi));
-      if (std::abs(ref) < 0.5) {
-        worst_rel = std::max(worst_rel, err / (kEps * static_cast<double>(std::abs(ref))));
-      }
-      CAPTURE(y[l], x[l], r[l], one);
-      CHECK(std::abs(one - r[l]) <= 2 * kEps * kPi);  // the scalar lane, fused or not
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+    if (t == topocoords::KernelTarget::Avx512) {
+      sweep = lanes_avx512::lane_sweep(35);
     }
-  }
-  CAPTURE(worst_abs, worst_rel);
-  CHECK(worst_abs <= 1.0);
-  CHECK(worst_rel <= 3.0);
-  WARN("atan2_lanes (width " << W << "): max error " << worst_abs << " ulp(pi), "
-                             << worst_rel << " eps relative below 0.5");
-  alignas(64) double zy[W] = {}, zx[W] = {}, zr[W];
-  for (int l = 0; l < W; ++l) {
-    zy[l] = l % 2 ? -0.0 : 0.0;
-    zx[l] = l % 3 ? -0.0 : 0.0;
-  }
-  O::store(zr, atan2_lanes<O, double>(O::load(zy), O::load(zx)));
-  for (int l = 0; l < W; ++l) {
-    CHECK(zr[l] == 0.0);
+#endif
+    CAPTURE(sweep.width, sweep.atan2_ulp_pi, sweep.atan2_rel, sweep.lane_vs_scalar);
+    CHECK(sweep.atan2_ulp_pi <= 1.0);
+    CHECK(sweep.atan2_rel <= 3.0);
+    CHECK(sweep.lane_vs_scalar <= 2.0);  // the scalar lane, fused or not
+    CHECK(sweep.zeros_ok);
+    CHECK(sweep.two_prod_exact);
+    WARN("atan2_lanes (width " << sweep.width << "): max error " << sweep.atan2_ulp_pi
+                               << " ulp(pi), " << sweep.atan2_rel << " eps relative below 0.5");
   }
   // Pair arithmetic: TwoProduct and TwoSum are exact, the pair sqrt is accurate to ~eps^2.
   namespace dd = topocoords::detail::dd;

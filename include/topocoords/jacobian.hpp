@@ -41,7 +41,7 @@
 #include <utility>
 
 #include "topocoords/detail/first_touch.hpp"
-#include "topocoords/detail/writhe_gradient_kernel.hpp"
+#include "topocoords/detail/writhe_dispatch.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
 #include "topocoords/writhe.hpp"
@@ -247,7 +247,7 @@ inline void writhe_matrix_gradients_into(const Eigen::MatrixBase<D1>& P1,
     return;
   }
   if constexpr (detail::is_fast_writhe_scalar<S>::value) {
-    detail::batched_writhe_gradients<S>(
+    detail::dispatch_writhe_gradients<S>(
         P1, P2, false, G.g.data(), G.g.rows(), ws.scratch(),
         [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
           detail::gli_gradient_of_columns<S>(P1, i, P2, j, out);
@@ -311,7 +311,7 @@ inline void self_writhe_matrix_gradients_into(const Eigen::MatrixBase<D>& P,
     }
   }
   if constexpr (detail::is_fast_writhe_scalar<S>::value) {
-    detail::batched_writhe_gradients<S>(
+    detail::dispatch_writhe_gradients<S>(
         P, P, true, G.g.data(), G.g.rows(), ws.scratch(),
         [&](std::ptrdiff_t i, std::ptrdiff_t j, S* out) {
           detail::gli_gradient_of_columns<S>(P, i, P, j, out);

@@ -27,6 +27,7 @@
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
 #include "topocoords/parallel.hpp"
+#include "topocoords/kernel_target.hpp"
 #include "topocoords/writhe.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/jacobian.hpp"

@@ -15,7 +15,8 @@
 //
 // Accuracy and speed: for float and double a batched, explicitly vectorised kernel
 // (detail/writhe_kernel.hpp; SSE2, AVX, AVX-512 or plain scalar code, whatever the compiler
-// flags enable) computes whole columns of T with a two-triangle solid-angle formula. Pairs that
+// flags enable, and on x86-64 also AVX2 + FMA and AVX-512 copies chosen at run time:
+// topocoords/kernel_target.hpp) computes whole columns of T with a two-triangle solid-angle formula. Pairs that
 // are ill-conditioned for it are evaluated with the other diagonal split when that one is
 // well-conditioned, else (an endpoint near the other segment) with the same formula in
 // double-double, else (shared or vanishing corners, crossings decided by rounding) by
@@ -42,7 +43,7 @@
 
 #include "topocoords/detail/first_touch.hpp"
 #include "topocoords/detail/numeric.hpp"
-#include "topocoords/detail/writhe_kernel.hpp"
+#include "topocoords/detail/writhe_dispatch.hpp"
 #include "topocoords/ensure.hpp"
 #include "topocoords/gli.hpp"
 #include "topocoords/parallel.hpp"
@@ -83,11 +84,11 @@ class WritheWorkspace {
   /// The current parallel settings.
   const ParallelSettings& parallel() const { return parallel_; }
 
-  /// The kernel's scratch (internal; used by jacobian.hpp).
-  detail::WritheScratch<Scalar>& scratch() { return scratch_; }
+  /// The kernels' scratch, one per kernel target (internal; used by jacobian.hpp).
+  detail::KernelScratch<Scalar>& scratch() { return scratch_; }
 
  private:
-  detail::WritheScratch<Scalar> scratch_;
+  detail::KernelScratch<Scalar> scratch_;
   ParallelSettings parallel_ = ParallelSettings::serial();
 };
 
@@ -122,23 +123,19 @@ inline S gli_of_columns(const Eigen::MatrixBase<D1>& P1, Eigen::Index i,
 
 template <class S, class D1, class D2, class Out>
 inline void writhe_matrix_impl(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
-                               Out& out, WritheScratch<S>& ws, const ParallelSettings& par) {
+                               Out& out, KernelScratch<S>& ws, const ParallelSettings& par) {
   const Eigen::Index n1 = P1.cols() - 1, n2 = P2.cols() - 1;
   static_cast<void>(par);
   if (n1 <= 0 || n2 <= 0) {
-    ws.last_recomputed = 0;
-    ws.last_alternate = 0;
-  ws.last_precise = 0;
+    ws.clear_counts();
     return;
   }
   if constexpr (is_fast_writhe_scalar<S>::value) {
-    batched_writhe<S>(
+    dispatch_writhe<S>(
         P1, P2, false, out.data(), out.outerStride(), ws,
         [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P1, i, P2, j); }, par);
   } else {
-    ws.last_recomputed = 0;
-    ws.last_alternate = 0;
-  ws.last_precise = 0;
+    ws.clear_counts();
     for (Eigen::Index j = 0; j < n2; ++j) {
       for (Eigen::Index i = 0; i < n1; ++i) {
         out(i, j) = gli_of_columns<S>(P1, i, P2, j);
@@ -148,18 +145,16 @@ inline void writhe_matrix_impl(const Eigen::MatrixBase<D1>& P1, const Eigen::Mat
 }
 
 template <class S, class D, class Out>
-inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, WritheScratch<S>& ws,
+inline void self_writhe_matrix_impl(const Eigen::MatrixBase<D>& P, Out& out, KernelScratch<S>& ws,
                                     const ParallelSettings& par) {
   const Eigen::Index n = P.cols() - 1;
-  ws.last_recomputed = 0;
-  ws.last_alternate = 0;
-  ws.last_precise = 0;
+  ws.clear_counts();
   static_cast<void>(par);
   if (n <= 0) {
     return;
   }
   if constexpr (is_fast_writhe_scalar<S>::value) {
-    batched_writhe<S>(
+    dispatch_writhe<S>(
         P, P, true, out.data(), out.outerStride(), ws,
         [&](std::ptrdiff_t i, std::ptrdiff_t j) { return gli_of_columns<S>(P, i, P, j); }, par);
   } else {
@@ -241,7 +236,7 @@ inline WritheMatrix<typename D1::Scalar> writhe_matrix(const Eigen::MatrixBase<D
   }
   WritheMatrix<S> T(P1.cols() - 1, P2.cols() - 1);
   detail::advise_fresh_allocation(T.data(), sizeof(S) * static_cast<std::size_t>(T.size()));
-  detail::WritheScratch<S> ws;
+  detail::KernelScratch<S> ws;
   detail::writhe_matrix_impl<S>(P1, P2, T, ws, ParallelSettings::serial());
   return T;
 }
@@ -277,7 +272,7 @@ inline WritheMatrix<typename D::Scalar> self_writhe_matrix(const Eigen::MatrixBa
   }
   WritheMatrix<S> T(P.cols() - 1, P.cols() - 1);
   detail::advise_fresh_allocation(T.data(), sizeof(S) * static_cast<std::size_t>(T.size()));
-  detail::WritheScratch<S> ws;
+  detail::KernelScratch<S> ws;
   detail::self_writhe_matrix_impl<S>(P, T, ws, ParallelSettings::serial());
   return T;
 }

@@ -9,15 +9,25 @@
 // eps^2 times the size of the operands (not of the result): what an absolute error bound in
 // units of the operands' size needs. They require IEEE arithmetic evaluated as written: under
 // -ffast-math (__FAST_MATH__) the kernel does not use them.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_1
+#else
+#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_2
+#endif
 
 #include <cmath>
 #include <limits>
 
 #include "topocoords/detail/simd.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 namespace dd {
 
 template <class O>
@@ -107,5 +117,6 @@ TOPOCOORDS_SIMD_INLINE Pair<O> sqrt(const Pair<O>& x) {
 }
 
 }  // namespace dd
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

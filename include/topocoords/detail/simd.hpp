@@ -11,32 +11,32 @@
 // masks; the kernels need a correctly rounded sqrt and cheap masks. Every operation is the
 // IEEE one of its lane (sqrt and division correctly rounded); fmadd is fused where the target
 // has FMA (Ops::fused) and a multiply-add otherwise, so results are bit-identical across lanes
-// and runs of one build, not across builds.
-#pragma once
+// and runs of one build and kernel target (topocoords/kernel_target.hpp), not across builds or
+// targets. The flags the operations are chosen by (TOPOCOORDS_SIMD_LEVEL, _FMA, ...) are those
+// of the pass (detail/kernel_pass.hpp): the build's own, or AVX2 + FMA in detail::avx2_fma.
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_SIMD_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_SIMD_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_SIMD_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_SIMD_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_SIMD_1
+#else
+#define TOPOCOORDS_PASS_SIMD_2
+#endif
 
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 
-#if !defined(TOPOCOORDS_SIMD_GENERIC)
-#if defined(__AVX512F__)
-#define TOPOCOORDS_SIMD_LEVEL 3
-#elif defined(__AVX__)
-#define TOPOCOORDS_SIMD_LEVEL 2
-#elif defined(__SSE2__) || defined(_M_X64) || (defined(_M_IX86_FP) && _M_IX86_FP >= 2)
-#define TOPOCOORDS_SIMD_LEVEL 1
-#else
-#define TOPOCOORDS_SIMD_LEVEL 0
-#endif
-#else
-#define TOPOCOORDS_SIMD_LEVEL 0
-#endif
-
-#if TOPOCOORDS_SIMD_LEVEL > 0
+#if TOPOCOORDS_SIMD_LEVEL > 0 || TOPOCOORDS_KERNEL_PASS >= 1
 #include <immintrin.h>
 #endif
 
+#ifndef TOPOCOORDS_SIMD_INLINE
 #if defined(__GNUC__) || defined(__clang__)
 #define TOPOCOORDS_SIMD_INLINE inline __attribute__((always_inline))
 #define TOPOCOORDS_RESTRICT __restrict__
@@ -47,9 +47,9 @@
 #define TOPOCOORDS_SIMD_INLINE inline
 #define TOPOCOORDS_RESTRICT
 #endif
+#endif
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 namespace simd {
 
 /// Index of the lowest set bit of a non-zero mask.
@@ -65,14 +65,6 @@ TOPOCOORDS_SIMD_INLINE int lowest_bit(unsigned m) {
   return k;
 #endif
 }
-
-// Scalar fused multiply-add: std::fma where the target has it in hardware (one instruction;
-// there compilers may also contract a * b + c, so only a true fma is safe for TwoProduct).
-#if defined(__FMA__) || defined(__ARM_FEATURE_FMA) || defined(FP_FAST_FMA)
-#define TOPOCOORDS_SIMD_SCALAR_FMA 1
-#else
-#define TOPOCOORDS_SIMD_SCALAR_FMA 0
-#endif
 
 // ----- the generic (width 1) implementation: also the scalar lane code of the kernels -------
 
@@ -135,7 +127,7 @@ struct OpsSse2d {
   using V = __m128d;
   using M = __m128d;
   static constexpr int width = 2;
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static constexpr bool fused = true;
 #else
   static constexpr bool fused = false;
@@ -154,7 +146,7 @@ struct OpsSse2d {
   static TOPOCOORDS_SIMD_INLINE V sub(V a, V b) { return _mm_sub_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V mul(V a, V b) { return _mm_mul_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V div(V a, V b) { return _mm_div_pd(a, b); }
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static TOPOCOORDS_SIMD_INLINE V fmadd(V a, V b, V c) { return _mm_fmadd_pd(a, b, c); }
   static TOPOCOORDS_SIMD_INLINE V fmsub(V a, V b, V c) { return _mm_fmsub_pd(a, b, c); }
 #else
@@ -176,7 +168,7 @@ struct OpsSse2d {
   static TOPOCOORDS_SIMD_INLINE M m_or(M a, M b) { return _mm_or_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE M m_and(M a, M b) { return _mm_and_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) {
-#if defined(__SSE4_1__)
+#if TOPOCOORDS_SIMD_SSE41
     return _mm_blendv_pd(b, a, m);
 #else
     return _mm_or_pd(_mm_and_pd(m, a), _mm_andnot_pd(m, b));
@@ -192,7 +184,7 @@ struct OpsSse2f {
   using V = __m128;
   using M = __m128;
   static constexpr int width = 4;
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static constexpr bool fused = true;
 #else
   static constexpr bool fused = false;
@@ -211,7 +203,7 @@ struct OpsSse2f {
   static TOPOCOORDS_SIMD_INLINE V sub(V a, V b) { return _mm_sub_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE V mul(V a, V b) { return _mm_mul_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE V div(V a, V b) { return _mm_div_ps(a, b); }
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static TOPOCOORDS_SIMD_INLINE V fmadd(V a, V b, V c) { return _mm_fmadd_ps(a, b, c); }
   static TOPOCOORDS_SIMD_INLINE V fmsub(V a, V b, V c) { return _mm_fmsub_ps(a, b, c); }
 #else
@@ -232,7 +224,7 @@ struct OpsSse2f {
   static TOPOCOORDS_SIMD_INLINE M m_or(M a, M b) { return _mm_or_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE M m_and(M a, M b) { return _mm_and_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE V select(M m, V a, V b) {
-#if defined(__SSE4_1__)
+#if TOPOCOORDS_SIMD_SSE41
     return _mm_blendv_ps(b, a, m);
 #else
     return _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b));
@@ -254,7 +246,7 @@ struct OpsAvxd {
   using V = __m256d;
   using M = __m256d;
   static constexpr int width = 4;
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static constexpr bool fused = true;
 #else
   static constexpr bool fused = false;
@@ -271,7 +263,7 @@ struct OpsAvxd {
   static TOPOCOORDS_SIMD_INLINE V sub(V a, V b) { return _mm256_sub_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V mul(V a, V b) { return _mm256_mul_pd(a, b); }
   static TOPOCOORDS_SIMD_INLINE V div(V a, V b) { return _mm256_div_pd(a, b); }
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static TOPOCOORDS_SIMD_INLINE V fmadd(V a, V b, V c) { return _mm256_fmadd_pd(a, b, c); }
   static TOPOCOORDS_SIMD_INLINE V fmsub(V a, V b, V c) { return _mm256_fmsub_pd(a, b, c); }
 #else
@@ -309,7 +301,7 @@ struct OpsAvxf {
   using V = __m256;
   using M = __m256;
   static constexpr int width = 8;
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static constexpr bool fused = true;
 #else
   static constexpr bool fused = false;
@@ -326,7 +318,7 @@ struct OpsAvxf {
   static TOPOCOORDS_SIMD_INLINE V sub(V a, V b) { return _mm256_sub_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE V mul(V a, V b) { return _mm256_mul_ps(a, b); }
   static TOPOCOORDS_SIMD_INLINE V div(V a, V b) { return _mm256_div_ps(a, b); }
-#if defined(__FMA__)
+#if TOPOCOORDS_SIMD_FMA
   static TOPOCOORDS_SIMD_INLINE V fmadd(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
   static TOPOCOORDS_SIMD_INLINE V fmsub(V a, V b, V c) { return _mm256_fmsub_ps(a, b, c); }
 #else
@@ -355,7 +347,7 @@ struct OpsAvxf {
     return static_cast<unsigned>(_mm256_movemask_ps(m));
   }
   static TOPOCOORDS_SIMD_INLINE V shift1(V a, V next) {
-#if defined(__AVX2__)
+#if TOPOCOORDS_SIMD_AVX2
     const __m256i t = _mm256_castps_si256(_mm256_permute2f128_ps(a, next, 0x21));
     return _mm256_castsi256_ps(_mm256_alignr_epi8(t, _mm256_castps_si256(a), 4));
 #else
@@ -515,5 +507,6 @@ struct NativeOps<float> {
 #endif
 
 }  // namespace simd
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

@@ -13,14 +13,24 @@
 //
 // Special values: atan2(+-0, +-0) = 0; finite arguments only (the writhe kernels never pass
 // others). Not IEEE-complete on purpose: it is an inner-loop helper, not a libm replacement.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_SIMD_ATAN_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_SIMD_ATAN_1
+#else
+#define TOPOCOORDS_PASS_SIMD_ATAN_2
+#endif
 
 #include <limits>
 
 #include "topocoords/detail/simd.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 template <class T>
 struct AtanPoly;
@@ -112,5 +122,6 @@ inline T fast_atan2(T y, T x) {
   return atan2_lanes<O, T>(O::set1(y), O::set1(x)).v;
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

@@ -2,7 +2,18 @@
 // lanes its fast split cannot take: the other diagonal's split (scalar), the two-triangle
 // formula in double-double (vectorised over staged lanes), and segment_gli. Not part of the
 // public API; docs/math.md §7 has why each is accurate where it is used.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_WRITHE_FALLBACK_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_WRITHE_FALLBACK_1
+#else
+#define TOPOCOORDS_PASS_WRITHE_FALLBACK_2
+#endif
 
 #include <cstddef>
 #include <cstdint>
@@ -13,8 +24,7 @@
 #include "topocoords/detail/writhe_pair.hpp"
 #include "topocoords/detail/writhe_scratch.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 /// Where a risky lane goes (tiers 2 to 4).
 enum class LaneRoute { alternate, precise, accurate };
@@ -189,5 +199,6 @@ inline void route_risky_lanes(WritheColumnScratch<T>& cs, const PreparedChains<T
   }
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

@@ -18,7 +18,18 @@
 // other segment) or that has a vanishing corner (shared point) makes its pairs "risky": they are
 // recomputed with segment_gli_gradient, whose denominators avoid the cancellation. Elsewhere
 // the relative rounding error of each denominator is below 128 eps.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_1
+#else
+#define TOPOCOORDS_PASS_WRITHE_GRADIENT_KERNEL_2
+#endif
 
 #include <Eigen/Core>
 
@@ -28,8 +39,7 @@
 
 #include "topocoords/detail/writhe_kernel.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 /// Edge terms of one side's corners e_k = p_k - q (k < cnt, whole vectors): for the edge
 /// (e_k, e_{k+1}), (e_k x e_{k+1}) / (|e_k||e_{k+1}| + e_k . e_{k+1}) and its flag (1 when
@@ -276,5 +286,6 @@ inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
   }
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

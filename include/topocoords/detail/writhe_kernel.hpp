@@ -18,7 +18,18 @@
 // scalar loop), so results do not depend on blocks, tasks or threads. Points with a non-finite
 // coordinate are replaced by 0 and the entries of their segments set to NaN at the end, as
 // segment_gli gives them.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_WRITHE_KERNEL_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_WRITHE_KERNEL_1
+#else
+#define TOPOCOORDS_PASS_WRITHE_KERNEL_2
+#endif
 
 #include <Eigen/Core>
 
@@ -33,8 +44,7 @@
 #include "topocoords/detail/writhe_pair.hpp"
 #include "topocoords/detail/writhe_scratch.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 /// NaN for the entries of segments that touch a non-finite point (rows i < ni of the block).
 template <class T>
@@ -258,5 +268,6 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
   }
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

@@ -1,7 +1,18 @@
 // topocoords/detail/writhe_pair.hpp — the fast two-triangle formula of the batched writhe kernel
 // on W lanes: the corner pass of one column, the inputs of a vector of pairs, the formula with its
 // risk test, and one column of T. Not part of the public API; docs/math.md §7 has the method.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_0)) || \
+    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_1)) || \
+    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_2))
+#if TOPOCOORDS_KERNEL_PASS == 0
+#define TOPOCOORDS_PASS_WRITHE_PAIR_0
+#elif TOPOCOORDS_KERNEL_PASS == 1
+#define TOPOCOORDS_PASS_WRITHE_PAIR_1
+#else
+#define TOPOCOORDS_PASS_WRITHE_PAIR_2
+#endif
 
 #include <cmath>
 #include <cstddef>
@@ -11,8 +22,7 @@
 #include "topocoords/detail/simd_atan.hpp"
 #include "topocoords/detail/writhe_scratch.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 /// Corners e_k = p_k - q for k < cnt (rounded up to whole vectors) into side `d`: their norms,
 /// the dot products e_k . e_{k+1}; with c (the side of the column's other point, else null)
@@ -224,5 +234,6 @@ inline ColumnSegment<T> column_segment(const PreparedChains<T>& pc, std::ptrdiff
   return {pc.vx[j], pc.vy[j], pc.vz[j], pc.vn[j]};
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard

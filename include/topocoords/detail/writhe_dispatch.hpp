@@ -1,0 +1,176 @@
+// topocoords/detail/writhe_dispatch.hpp — the batched writhe kernels for every target of the
+// build (topocoords/kernel_target.hpp) and the calls that choose one: the per-pass kernel headers
+// (detail/kernel_pass.hpp) compiled for the build's flags in namespace detail and, where
+// dispatch is on, again for AVX2 + FMA (namespace detail::avx2_fma) and AVX-512F
+// (detail::avx512) under target pragmas; KernelScratch holds each target's scratch,
+// dispatch_writhe / dispatch_writhe_gradients run one. Not part of the public API: use
+// topocoords/writhe.hpp and topocoords/jacobian.hpp.
+//
+// Every header a kernel header includes is included by the first pass, outside the pragmas, so
+// that the later passes compile only the kernels' own functions for the wider targets (an inline
+// function of Eigen or the standard library compiled there could be the one the linker keeps for
+// callers on any CPU). Those functions are called only after the CPU check.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <type_traits>
+#include <vector>
+
+#include "topocoords/detail/parallel.hpp"
+#include "topocoords/detail/writhe_storage.hpp"
+#include "topocoords/kernel_target.hpp"
+
+// Pass 0: the build's own flags.
+#include "topocoords/detail/writhe_gradient_kernel.hpp"  // (includes the other kernel headers)
+
+#if TOPOCOORDS_KERNEL_DISPATCH
+#include <immintrin.h>
+#endif
+
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+// Pass 1: AVX2 + FMA.
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#endif
+#undef TOPOCOORDS_KERNEL_PASS
+#define TOPOCOORDS_KERNEL_PASS 1
+#include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+#endif
+
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+// Pass 2: AVX-512F (with AVX2 and FMA).
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx512f,avx2,fma"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx512f,avx2,fma")
+#endif
+#undef TOPOCOORDS_KERNEL_PASS
+#define TOPOCOORDS_KERNEL_PASS 2
+#include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+#endif
+
+#if TOPOCOORDS_KERNEL_DISPATCH
+#undef TOPOCOORDS_KERNEL_PASS
+#define TOPOCOORDS_KERNEL_PASS 0
+#include "topocoords/detail/kernel_pass.hpp"  // the pass-0 macros again
+#endif
+
+namespace topocoords {
+namespace detail {
+
+/// The scratch of the batched kernels for each target of the build, and the fallback counts of
+/// the last call (WritheWorkspace::last_recomputed, ...). Grown by the target that runs.
+template <class T>
+struct KernelScratch {
+  WritheScratch<T> build;
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+  avx2_fma::WritheScratch<T> avx2;
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+  avx512::WritheScratch<T> wide;
+#endif
+  std::ptrdiff_t last_recomputed = 0;
+  std::ptrdiff_t last_alternate = 0;
+  std::ptrdiff_t last_precise = 0;
+
+  void resize(std::ptrdiff_t N1, std::ptrdiff_t N2) {
+    switch (writhe_kernel_choice_now()) {
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+      case KernelTarget::Avx2Fma:
+        avx2.resize(N1, N2);
+        return;
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+      case KernelTarget::Avx512:
+        wide.resize(N1, N2);
+        return;
+#endif
+      default:
+        build.resize(N1, N2);
+    }
+  }
+  void clear_counts() {
+    last_recomputed = 0;
+    last_alternate = 0;
+    last_precise = 0;
+  }
+  template <class Scratch>
+  void take_counts(const Scratch& s) {
+    last_recomputed = s.last_recomputed;
+    last_alternate = s.last_alternate;
+    last_precise = s.last_precise;
+  }
+};
+
+/// batched_writhe (detail/writhe_kernel.hpp) with the current target.
+template <class T, class D1, class D2, class Accurate>
+inline void dispatch_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
+                            bool self, T* out, std::ptrdiff_t ld, KernelScratch<T>& ks,
+                            const Accurate& accurate, const ParallelSettings& par) {
+  switch (writhe_kernel_choice_now()) {
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+    case KernelTarget::Avx2Fma:
+      avx2_fma::batched_writhe<T>(P1, P2, self, out, ld, ks.avx2, accurate, par);
+      ks.take_counts(ks.avx2);
+      return;
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+    case KernelTarget::Avx512:
+      avx512::batched_writhe<T>(P1, P2, self, out, ld, ks.wide, accurate, par);
+      ks.take_counts(ks.wide);
+      return;
+#endif
+    default:
+      batched_writhe<T>(P1, P2, self, out, ld, ks.build, accurate, par);
+      ks.take_counts(ks.build);
+  }
+}
+
+/// batched_writhe_gradients (detail/writhe_gradient_kernel.hpp) with the current target.
+template <class T, class D1, class D2, class Accurate>
+inline void dispatch_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
+                                      const Eigen::MatrixBase<D2>& P2, bool self, T* G,
+                                      std::ptrdiff_t ldg, KernelScratch<T>& ks,
+                                      const Accurate& accurate, const ParallelSettings& par) {
+  switch (writhe_kernel_choice_now()) {
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+    case KernelTarget::Avx2Fma:
+      avx2_fma::batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.avx2, accurate, par);
+      ks.take_counts(ks.avx2);
+      return;
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+    case KernelTarget::Avx512:
+      avx512::batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.wide, accurate, par);
+      ks.take_counts(ks.wide);
+      return;
+#endif
+    default:
+      batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.build, accurate, par);
+      ks.take_counts(ks.build);
+  }
+}
+
+}  // namespace detail
+}  // namespace topocoords
