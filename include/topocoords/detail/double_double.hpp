@@ -11,15 +11,11 @@
 // -ffast-math (__FAST_MATH__) the kernel does not use them.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_1
+#if defined(TOPOCOORDS_PASS_DOUBLE_DOUBLE) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_DOUBLE_DOUBLE
+#undef TOPOCOORDS_PASS_DOUBLE_DOUBLE
 #else
-#define TOPOCOORDS_PASS_DOUBLE_DOUBLE_2
+#define TOPOCOORDS_PASS_DOUBLE_DOUBLE
 #endif
 
 #include <cmath>

@@ -7,7 +7,11 @@
 // detail::avx512), each inside a target pragma. Not part of the public API; docs/math.md §7,
 // "Kernel targets", has the scheme.
 //
-// No include guard: every per-pass header includes it first, and each pass sets
+// Each per-pass header has a guard that lets it in once per pass: it is compiled when its guard
+// macro's state equals that of TOPOCOORDS_KERNEL_TOGGLE and flips the guard (Highway's toggle),
+// and detail/writhe_dispatch.hpp flips TOPOCOORDS_KERNEL_TOGGLE before each further pass.
+//
+// No include guard here: every per-pass header includes it first, and each pass sets
 //   TOPOCOORDS_SIMD_LEVEL       0 generic (width 1), 1 SSE2, 2 AVX, 3 AVX-512F
 //   TOPOCOORDS_SIMD_FMA         vector fused multiply-add
 //   TOPOCOORDS_SIMD_SSE41       blendv selects

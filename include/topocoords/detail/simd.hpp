@@ -16,15 +16,11 @@
 // of the pass (detail/kernel_pass.hpp): the build's own, or AVX2 + FMA in detail::avx2_fma.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_SIMD_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_SIMD_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_SIMD_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_SIMD_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_SIMD_1
+#if defined(TOPOCOORDS_PASS_SIMD) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_SIMD
+#undef TOPOCOORDS_PASS_SIMD
 #else
-#define TOPOCOORDS_PASS_SIMD_2
+#define TOPOCOORDS_PASS_SIMD
 #endif
 
 #include <cmath>

@@ -15,15 +15,11 @@
 // others). Not IEEE-complete on purpose: it is an inner-loop helper, not a libm replacement.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_SIMD_ATAN_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_SIMD_ATAN_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_SIMD_ATAN_1
+#if defined(TOPOCOORDS_PASS_SIMD_ATAN) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_SIMD_ATAN
+#undef TOPOCOORDS_PASS_SIMD_ATAN
 #else
-#define TOPOCOORDS_PASS_SIMD_ATAN_2
+#define TOPOCOORDS_PASS_SIMD_ATAN
 #endif
 
 #include <limits>

@@ -44,6 +44,11 @@
 #endif
 #undef TOPOCOORDS_KERNEL_PASS
 #define TOPOCOORDS_KERNEL_PASS 1
+#ifdef TOPOCOORDS_KERNEL_TOGGLE
+#undef TOPOCOORDS_KERNEL_TOGGLE
+#else
+#define TOPOCOORDS_KERNEL_TOGGLE
+#endif
 #include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
 #if defined(__clang__)
 #pragma clang attribute pop
@@ -62,6 +67,11 @@
 #endif
 #undef TOPOCOORDS_KERNEL_PASS
 #define TOPOCOORDS_KERNEL_PASS 2
+#ifdef TOPOCOORDS_KERNEL_TOGGLE
+#undef TOPOCOORDS_KERNEL_TOGGLE
+#else
+#define TOPOCOORDS_KERNEL_TOGGLE
+#endif
 #include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
 #if defined(__clang__)
 #pragma clang attribute pop

@@ -4,15 +4,11 @@
 // public API; docs/math.md §7 has why each is accurate where it is used.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_FALLBACK_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_WRITHE_FALLBACK_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_WRITHE_FALLBACK_1
+#if defined(TOPOCOORDS_PASS_WRITHE_FALLBACK) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_WRITHE_FALLBACK
+#undef TOPOCOORDS_PASS_WRITHE_FALLBACK
 #else
-#define TOPOCOORDS_PASS_WRITHE_FALLBACK_2
+#define TOPOCOORDS_PASS_WRITHE_FALLBACK
 #endif
 
 #include <cstddef>

@@ -20,15 +20,11 @@
 // segment_gli gives them.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_KERNEL_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_WRITHE_KERNEL_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_WRITHE_KERNEL_1
+#if defined(TOPOCOORDS_PASS_WRITHE_KERNEL) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_WRITHE_KERNEL
+#undef TOPOCOORDS_PASS_WRITHE_KERNEL
 #else
-#define TOPOCOORDS_PASS_WRITHE_KERNEL_2
+#define TOPOCOORDS_PASS_WRITHE_KERNEL
 #endif
 
 #include <Eigen/Core>

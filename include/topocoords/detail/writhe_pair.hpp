@@ -3,15 +3,11 @@
 // risk test, and one column of T. Not part of the public API; docs/math.md §7 has the method.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_PAIR_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_WRITHE_PAIR_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_WRITHE_PAIR_1
+#if defined(TOPOCOORDS_PASS_WRITHE_PAIR) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_WRITHE_PAIR
+#undef TOPOCOORDS_PASS_WRITHE_PAIR
 #else
-#define TOPOCOORDS_PASS_WRITHE_PAIR_2
+#define TOPOCOORDS_PASS_WRITHE_PAIR
 #endif
 
 #include <cmath>

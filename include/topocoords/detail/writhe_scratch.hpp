@@ -5,15 +5,11 @@
 // method.
 // Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
 #include "topocoords/detail/kernel_pass.hpp"
-#if (TOPOCOORDS_KERNEL_PASS == 0 && !defined(TOPOCOORDS_PASS_WRITHE_SCRATCH_0)) || \
-    (TOPOCOORDS_KERNEL_PASS == 1 && !defined(TOPOCOORDS_PASS_WRITHE_SCRATCH_1)) || \
-    (TOPOCOORDS_KERNEL_PASS == 2 && !defined(TOPOCOORDS_PASS_WRITHE_SCRATCH_2))
-#if TOPOCOORDS_KERNEL_PASS == 0
-#define TOPOCOORDS_PASS_WRITHE_SCRATCH_0
-#elif TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_PASS_WRITHE_SCRATCH_1
+#if defined(TOPOCOORDS_PASS_WRITHE_SCRATCH) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_WRITHE_SCRATCH
+#undef TOPOCOORDS_PASS_WRITHE_SCRATCH
 #else
-#define TOPOCOORDS_PASS_WRITHE_SCRATCH_2
+#define TOPOCOORDS_PASS_WRITHE_SCRATCH
 #endif
 
 #include <Eigen/Core>
