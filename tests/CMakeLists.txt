@@ -75,22 +75,28 @@ endforeach()
 # The kernel tests once more with each narrower kernel target forced (topocoords/kernel_target.hpp:
 # where the build dispatches, the run above takes the widest target the CPU has). A target the
 # build or the CPU does not have makes the runner exit with 2 (tests/catch_main.cpp): skipped.
-foreach(_name test_writhe test_jacobian)
-  if(TARGET ${_name})
-    foreach(_target build avx2_fma)
-      catch_discover_tests(${_name} TEST_PREFIX "${_name}[${_target}]:"
-                           PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 2
-                                      ENVIRONMENT TOPOCOORDS_TEST_KERNEL_TARGET=${_target})
-    endforeach()
-  endif()
-endforeach()
-
-# Where the build's flags are the x86-64 baseline (no -m / -march), the AVX code of the
-# dispatched kernel copies must stay in their namespaces (tests/check_kernel_isolation.sh).
+# Not under the sanitizers, where the "[targets]" test cases run every target (the whole
+# executables again would double their longest runs).
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _tc_build_type)
 set(_tc_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_tc_build_type}}")
+if(NOT _tc_flags MATCHES "-fsanitize")
+  foreach(_name test_writhe test_jacobian)
+    if(TARGET ${_name})
+      foreach(_target build avx2_fma)
+        catch_discover_tests(${_name} TEST_PREFIX "${_name}[${_target}]:"
+                             PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 2
+                                        ENVIRONMENT TOPOCOORDS_TEST_KERNEL_TARGET=${_target})
+      endforeach()
+    endif()
+  endforeach()
+endif()
+
+# Where the build's flags are the x86-64 baseline (no -m / -march; not a sanitizer build, whose
+# binary objdump reads for minutes), the AVX code of the dispatched kernel copies must stay in
+# their namespaces (tests/check_kernel_isolation.sh).
 if(TARGET test_writhe AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND CMAKE_OBJDUMP
-   AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT _tc_flags MATCHES "-m(arch|avx|fma|sse4)")
+   AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang"
+   AND NOT _tc_flags MATCHES "-m(arch|avx|fma|sse4)|-fsanitize")
   add_test(NAME kernel_targets_isolated
            COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/check_kernel_isolation.sh" "${CMAKE_OBJDUMP}"
                    "$<TARGET_FILE:test_writhe>")

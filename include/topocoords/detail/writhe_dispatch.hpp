@@ -133,11 +133,13 @@ struct KernelScratch {
   }
 };
 
-/// batched_writhe (detail/writhe_kernel.hpp) with the current target.
+/// batched_writhe (detail/writhe_kernel.hpp) with the current target; accurate_fn(i, j) is passed
+/// on type-erased (AccurateEntry), so the kernels' columns are compiled once per T and target.
 template <class T, class D1, class D2, class Accurate>
 inline void dispatch_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
                             bool self, T* out, std::ptrdiff_t ld, KernelScratch<T>& ks,
-                            const Accurate& accurate, const ParallelSettings& par) {
+                            const Accurate& accurate_fn, const ParallelSettings& par) {
+  const AccurateEntry<T> accurate(accurate_fn);
   switch (writhe_kernel_choice_now()) {
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX2
     case KernelTarget::Avx2Fma:
@@ -157,12 +159,14 @@ inline void dispatch_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::Matrix
   }
 }
 
-/// batched_writhe_gradients (detail/writhe_gradient_kernel.hpp) with the current target.
+/// batched_writhe_gradients (detail/writhe_gradient_kernel.hpp) with the current target (the
+/// callback type-erased as for dispatch_writhe).
 template <class T, class D1, class D2, class Accurate>
 inline void dispatch_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
                                       const Eigen::MatrixBase<D2>& P2, bool self, T* G,
                                       std::ptrdiff_t ldg, KernelScratch<T>& ks,
-                                      const Accurate& accurate, const ParallelSettings& par) {
+                                      const Accurate& accurate_fn, const ParallelSettings& par) {
+  const AccurateGradient<T> accurate(accurate_fn);
   switch (writhe_kernel_choice_now()) {
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX2
     case KernelTarget::Avx2Fma:

@@ -183,24 +183,12 @@ inline std::ptrdiff_t gradient_column_kernel(std::ptrdiff_t ni, const T* TOPOCOO
   return nr;
 }
 
-/// Gradients of the writhe matrix of P1 (3 x N1) and P2 (3 x N2) into the column-major
-/// (n1*n2) x 12 block `G` (leading dimension ldg = n1*n2): row i + n1*j. With self = true
-/// (P2 is P1) only the rows of pairs i < j - 1 are written. accurate(i, j, out12) recomputes one
-/// row with segment_gli_gradient. par as for batched_writhe.
-template <class T, class D1, class D2, class Accurate>
-inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
-                                     const Eigen::MatrixBase<D2>& P2, bool self, T* G,
-                                     std::ptrdiff_t ldg, WritheScratch<T>& ws,
-                                     const Accurate& accurate, const ParallelSettings& par) {
-  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
-  const std::ptrdiff_t n1 = N1 - 1, n2 = N2 - 1;
-  ws.last_recomputed = 0;
-  ws.last_alternate = 0;
-  ws.last_precise = 0;
-  if (n1 <= 0 || n2 <= 0) {
-    return;
-  }
-  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+/// The gradient columns of batched_writhe_gradients from the prepared chains (n1 x n2 pairs):
+/// the part that does not depend on the caller's matrix types (as writhe_columns).
+template <class T, class Accurate>
+inline void gradient_columns(const PreparedChains<T>& pc, std::ptrdiff_t n1, std::ptrdiff_t n2,
+                             bool self, T* G, std::ptrdiff_t ldg, WritheScratch<T>& ws,
+                             const Accurate& accurate, const ParallelSettings& par) {
   const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
   const std::ptrdiff_t tasks = task_count(par, pairs, n2);
   const std::ptrdiff_t slots = slot_count(par, tasks);
@@ -280,6 +268,26 @@ inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
   for (std::ptrdiff_t k = 0; k < slots; ++k) {
     ws.last_recomputed += ws.slots[static_cast<std::size_t>(k)].recomputed;
   }
+}
+
+/// Gradients of the writhe matrix of P1 (3 x N1) and P2 (3 x N2) into the column-major
+/// (n1*n2) x 12 block `G` (leading dimension ldg = n1*n2): row i + n1*j. With self = true
+/// (P2 is P1) only the rows of pairs i < j - 1 are written. accurate(i, j, out12) recomputes one
+/// row with segment_gli_gradient. par as for batched_writhe.
+template <class T, class D1, class D2, class Accurate>
+inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
+                                     const Eigen::MatrixBase<D2>& P2, bool self, T* G,
+                                     std::ptrdiff_t ldg, WritheScratch<T>& ws,
+                                     const Accurate& accurate, const ParallelSettings& par) {
+  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
+  ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
+  if (N1 <= 1 || N2 <= 1) {
+    return;
+  }
+  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+  gradient_columns<T>(pc, N1 - 1, N2 - 1, self, G, ldg, ws, accurate, par);
 }
 
 TOPOCOORDS_KERNEL_NAMESPACE_END

@@ -182,24 +182,14 @@ inline void load_block_segments(const PreparedChains<T>& pc, std::ptrdiff_t i0,
   }
 }
 
-/// Fills the n1 x n2 matrix at `out` (column-major, leading dimension ld) with the writhe matrix
-/// of P1 (3 x N1) and P2 (3 x N2); or, with self = true (P2 is P1), its strict upper triangle
-/// without the first superdiagonal (pairs i < j - 1); the caller fills the rest.
-/// accurate(i, j) recomputes one entry with the scalar kernel. par splits large matrices into
-/// column blocks run as tasks (results identical to the serial ones).
-template <class T, class D1, class D2, class Accurate>
-inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
+/// The columns of batched_writhe from the prepared chains (n1 x n2 entries; self as there): the
+/// part that does not depend on the caller's matrix types, instantiated once per scalar type,
+/// target and Accurate (detail/writhe_dispatch.hpp passes a type-erased AccurateEntry).
+template <class T, class Accurate>
+inline void writhe_columns(const PreparedChains<T>& pc, std::ptrdiff_t n1, std::ptrdiff_t n2,
                            bool self, T* out, std::ptrdiff_t ld, WritheScratch<T>& ws,
                            const Accurate& accurate, const ParallelSettings& par) {
-  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
-  const std::ptrdiff_t n1 = N1 - 1, n2 = N2 - 1;
-  ws.last_recomputed = 0;
-  ws.last_alternate = 0;
-  ws.last_precise = 0;
-  if (n1 <= 0 || n2 <= 0) {
-    return;
-  }
-  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+  const std::ptrdiff_t N1 = n1 + 1;
   const std::ptrdiff_t pairs = self ? n1 * (n1 - 1) / 2 : n1 * n2;
   const std::ptrdiff_t tasks = task_count(par, pairs, n2);
   const std::ptrdiff_t slots = slot_count(par, tasks);
@@ -262,6 +252,26 @@ inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixB
     ws.last_alternate += ws.slots[static_cast<std::size_t>(k)].alternate;
     ws.last_precise += ws.slots[static_cast<std::size_t>(k)].precise;
   }
+}
+
+/// Fills the n1 x n2 matrix at `out` (column-major, leading dimension ld) with the writhe matrix
+/// of P1 (3 x N1) and P2 (3 x N2); or, with self = true (P2 is P1), its strict upper triangle
+/// without the first superdiagonal (pairs i < j - 1); the caller fills the rest.
+/// accurate(i, j) recomputes one entry with the scalar kernel. par splits large matrices into
+/// column blocks run as tasks (results identical to the serial ones).
+template <class T, class D1, class D2, class Accurate>
+inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
+                           bool self, T* out, std::ptrdiff_t ld, WritheScratch<T>& ws,
+                           const Accurate& accurate, const ParallelSettings& par) {
+  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
+  ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
+  if (N1 <= 1 || N2 <= 1) {
+    return;
+  }
+  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
+  writhe_columns<T>(pc, N1 - 1, N2 - 1, self, out, ld, ws, accurate, par);
 }
 
 TOPOCOORDS_KERNEL_NAMESPACE_END

@@ -233,8 +233,49 @@ struct PreparedChains {
   }
 };
 
+/// The caller's accurate(i, j) of one kernel call (segment_gli of entry (i, j)), type-erased: the
+/// kernels' column code is then instantiated once per scalar type and target, whatever the
+/// caller's matrix expressions (each fallback lane pays one indirect call, next to a
+/// segment_gli). Refers to f: valid while f is.
+template <class T>
+class AccurateEntry {
+ public:
+  template <class F, class = std::enable_if_t<!std::is_same<std::decay_t<F>, AccurateEntry>::value>>
+  explicit AccurateEntry(const F& f) : f_(&f), call_(&call<F>) {}
+  T operator()(std::ptrdiff_t i, std::ptrdiff_t j) const { return call_(f_, i, j); }
+
+ private:
+  template <class F>
+  static T call(const void* f, std::ptrdiff_t i, std::ptrdiff_t j) {
+    return (*static_cast<const F*>(f))(i, j);
+  }
+  const void* f_;
+  T (*call_)(const void*, std::ptrdiff_t, std::ptrdiff_t);
+};
+
+/// The caller's accurate(i, j, out) of one gradient call (the 12 entries of row (i, j)), as
+/// AccurateEntry.
+template <class T>
+class AccurateGradient {
+ public:
+  template <class F,
+            class = std::enable_if_t<!std::is_same<std::decay_t<F>, AccurateGradient>::value>>
+  explicit AccurateGradient(const F& f) : f_(&f), call_(&call<F>) {}
+  void operator()(std::ptrdiff_t i, std::ptrdiff_t j, T* out) const { call_(f_, i, j, out); }
+
+ private:
+  template <class F>
+  static void call(const void* f, std::ptrdiff_t i, std::ptrdiff_t j, T* out) {
+    (*static_cast<const F*>(f))(i, j, out);
+  }
+  const void* f_;
+  void (*call_)(const void*, std::ptrdiff_t, std::ptrdiff_t, T*);
+};
+
 }  // namespace kernel_storage
 
+using kernel_storage::AccurateEntry;
+using kernel_storage::AccurateGradient;
 using kernel_storage::ColumnLayoutOf;
 using kernel_storage::PreparedChains;
 using kernel_storage::WritheColumnScratchOf;
