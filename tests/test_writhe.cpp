@@ -1117,40 +1117,22 @@ struct LaneSweep {
 // The same checks compiled for each dispatched target, as detail/writhe_dispatch.hpp compiles
 // the kernels; called only where the CPU has it.
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX2
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx2,fma")
-#endif
+TOPOCOORDS_DETAIL_PUSH_AVX2
 #define TOPOCOORDS_TEST_LANES_NS lanes_avx2_fma
 #define TOPOCOORDS_TEST_LANES_KERNEL topocoords::detail::avx2_fma
 #include "support/kernel_lanes.inl"  // NOLINT(readability-duplicate-include)
 #undef TOPOCOORDS_TEST_LANES_NS
 #undef TOPOCOORDS_TEST_LANES_KERNEL
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+TOPOCOORDS_DETAIL_POP_TARGET
 #endif
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX512
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx512f,avx2,fma"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx512f,avx2,fma")
-#endif
+TOPOCOORDS_DETAIL_PUSH_AVX512
 #define TOPOCOORDS_TEST_LANES_NS lanes_avx512
 #define TOPOCOORDS_TEST_LANES_KERNEL topocoords::detail::avx512
 #include "support/kernel_lanes.inl"  // NOLINT(readability-duplicate-include)
 #undef TOPOCOORDS_TEST_LANES_NS
 #undef TOPOCOORDS_TEST_LANES_KERNEL
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+TOPOCOORDS_DETAIL_POP_TARGET
 #endif
 
 TEST_CASE("kernel building blocks: atan2 on every SIMD width, pair arithmetic, power-of-two scale",

@@ -46,6 +46,21 @@
 #endif
 #define TOPOCOORDS_KERNEL_DISPATCH (TOPOCOORDS_KERNEL_DISPATCH_AVX2 || TOPOCOORDS_KERNEL_DISPATCH_AVX512)
 
+// The target regions of the dispatched copies (detail/writhe_dispatch.hpp): every function
+// declared between PUSH and POP is compiled for that target.
+#if TOPOCOORDS_KERNEL_DISPATCH && defined(__clang__)
+#define TOPOCOORDS_DETAIL_PUSH_AVX2 \
+  _Pragma("clang attribute push(__attribute__((target(\"avx2,fma\"))), apply_to = function)")
+#define TOPOCOORDS_DETAIL_PUSH_AVX512 \
+  _Pragma("clang attribute push(__attribute__((target(\"avx512f,avx2,fma\"))), apply_to = function)")
+#define TOPOCOORDS_DETAIL_POP_TARGET _Pragma("clang attribute pop")
+#elif TOPOCOORDS_KERNEL_DISPATCH
+#define TOPOCOORDS_DETAIL_PUSH_AVX2 _Pragma("GCC push_options") _Pragma("GCC target(\"avx2,fma\")")
+#define TOPOCOORDS_DETAIL_PUSH_AVX512 \
+  _Pragma("GCC push_options") _Pragma("GCC target(\"avx512f,avx2,fma\")")
+#define TOPOCOORDS_DETAIL_POP_TARGET _Pragma("GCC pop_options")
+#endif
+
 namespace topocoords {
 
 /// The instruction sets the batched writhe kernels can run with.

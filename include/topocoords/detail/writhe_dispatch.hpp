@@ -36,12 +36,7 @@
 
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX2
 // Pass 1: AVX2 + FMA.
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx2,fma"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx2,fma")
-#endif
+TOPOCOORDS_DETAIL_PUSH_AVX2
 #undef TOPOCOORDS_KERNEL_PASS
 #define TOPOCOORDS_KERNEL_PASS 1
 #ifdef TOPOCOORDS_KERNEL_TOGGLE
@@ -50,21 +45,12 @@
 #define TOPOCOORDS_KERNEL_TOGGLE
 #endif
 #include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+TOPOCOORDS_DETAIL_POP_TARGET
 #endif
 
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX512
 // Pass 2: AVX-512F (with AVX2 and FMA).
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx512f,avx2,fma"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx512f,avx2,fma")
-#endif
+TOPOCOORDS_DETAIL_PUSH_AVX512
 #undef TOPOCOORDS_KERNEL_PASS
 #define TOPOCOORDS_KERNEL_PASS 2
 #ifdef TOPOCOORDS_KERNEL_TOGGLE
@@ -73,11 +59,7 @@
 #define TOPOCOORDS_KERNEL_TOGGLE
 #endif
 #include "topocoords/detail/writhe_gradient_kernel.hpp"  // NOLINT(readability-duplicate-include)
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+TOPOCOORDS_DETAIL_POP_TARGET
 #endif
 
 #if TOPOCOORDS_KERNEL_DISPATCH
