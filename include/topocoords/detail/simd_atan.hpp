@@ -13,14 +13,20 @@
 //
 // Special values: atan2(+-0, +-0) = 0; finite arguments only (the writhe kernels never pass
 // others). Not IEEE-complete on purpose: it is an inner-loop helper, not a libm replacement.
-#pragma once
+// Per-pass header (detail/kernel_pass.hpp): compiled once per kernel target.
+#include "topocoords/detail/kernel_pass.hpp"
+#if defined(TOPOCOORDS_PASS_SIMD_ATAN) == defined(TOPOCOORDS_KERNEL_TOGGLE)
+#ifdef TOPOCOORDS_PASS_SIMD_ATAN
+#undef TOPOCOORDS_PASS_SIMD_ATAN
+#else
+#define TOPOCOORDS_PASS_SIMD_ATAN
+#endif
 
 #include <limits>
 
 #include "topocoords/detail/simd.hpp"
 
-namespace topocoords {
-namespace detail {
+TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 
 template <class T>
 struct AtanPoly;
@@ -112,5 +118,6 @@ inline T fast_atan2(T y, T x) {
   return atan2_lanes<O, T>(O::set1(y), O::set1(x)).v;
 }
 
-}  // namespace detail
-}  // namespace topocoords
+TOPOCOORDS_KERNEL_NAMESPACE_END
+
+#endif  // per-pass guard
