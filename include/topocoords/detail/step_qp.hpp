@@ -123,6 +123,31 @@ inline void writhe_sum_gradient(const WritheGradients<Scalar>& G, const Matrix<S
 }
 /// The sum over i < j - 1 of an n x n self-writhe matrix: each non-neighbouring segment pair
 /// once (half of self_writhe, which counts both triangles).
+// The drop rule of a bounded row (a penetration row, a writhe bound): over the whole trust region
+// |dq_k| <= max_step a row moves by at most reach = 1.01 max_step ||row||_1 (the 1.01 covers the
+// solver's feasibility tolerance on the bounds), so a row with |value| + reach < the backed-off
+// bound max(bound - margin, 0) cannot become active and is dropped (unless a certification
+// tightened it). One definition for the assembly and for jacobian_read's bound of it.
+
+/// max(bound - margin, 0): the bound the rows are held to (the margin absorbs the second-order
+/// error of the linear prediction).
+template <class Scalar>
+inline Scalar backed_off_bound(Scalar bound, Scalar margin) {
+  return std::max(bound - margin, Scalar(0));
+}
+
+/// The largest |row dq| the trust region admits, from the row's 1-norm: (norm max_step) 1.01.
+template <class Scalar>
+inline Scalar row_reach_of_norm(Scalar row_l1, Scalar max_step) {
+  return row_l1 * max_step * Scalar(1.01);
+}
+
+/// True when the row cannot become active (false for NaN: a NaN row is kept).
+template <class Scalar>
+inline bool row_inactive(Scalar value, Scalar reach, Scalar backed_off) {
+  return std::abs(value) + reach < backed_off;
+}
+
 template <class Scalar>
 inline Scalar triangle_sum(const Matrix<Scalar>& T) {
   const Index n = T.cols();
@@ -403,8 +428,7 @@ inline void form_pair_jacobian(const StepModel<Scalar>& model, Pair<Scalar>& p) 
 }
 
 /// Whether the QP assembled next (StepQpAssembly::assemble with `relaxed`) reads pair p's dT_dq:
-/// its tracking rows, or a penetration row the drop rule keeps. The rule keeps row (i, j) unless
-/// |T_ij| + reach < the backed-off bound (and nothing tightened it); reach = 1.01 max_step
+/// its tracking rows, or a penetration row the drop rule (row_inactive) keeps. The row's 1-norm
 /// ||row of dT_dq||_1 is bounded here without the row, by the triangle inequality over its
 /// twelve terms: sum_e |g_e| ||row e of dP_dq||_1 (inflated by the rounding of both sums), so
 /// a pair this calls unread has every row dropped by the rule as well.
@@ -419,7 +443,7 @@ inline bool jacobian_read(const StepModel<Scalar>& model, const Pair<Scalar>& p,
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
   const Scalar backed_off =
-      std::max(settings.penetration_bound - settings.penetration_bound_margin, Scalar(0));
+      backed_off_bound<Scalar>(settings.penetration_bound, settings.penetration_bound_margin);
   const Index terms = p.dT_dq.cols() + 16;
   const Scalar inflate = Scalar(1) + Scalar(4 * terms) * std::numeric_limits<Scalar>::epsilon();
   const Index ld = p.dT_dP.g.rows();
@@ -436,8 +460,10 @@ inline bool jacobian_read(const StepModel<Scalar>& model, const Pair<Scalar>& p,
       for (int x = 0; x < 6; ++x) {  // points j, j + 1 of b
         sum += std::abs(g[r + (6 + x) * ld]) * nb[3 * j + x];
       }
-      const Scalar reach = sum * inflate * step * Scalar(1.01);
-      if (!(std::abs(p.T(i, j)) + reach < backed_off)) return true;  // NaN: read
+      const Scalar reach = row_reach_of_norm<Scalar>(sum * inflate, step);
+      if (!row_inactive<Scalar>(p.T(i, j), reach, backed_off)) {
+        return true;  // NaN: read
+      }
     }
   }
   return false;
@@ -746,7 +772,7 @@ class StepQpAssembly {
                             bool relaxed, QpProblem<Scalar>& p, Index& c_row) {
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Scalar s = settings.penetration_bound;
-    const Scalar backed_off = std::max(s - settings.penetration_bound_margin, Scalar(0));
+    const Scalar backed_off = backed_off_bound<Scalar>(s, settings.penetration_bound_margin);
     const Scalar step = settings.max_step;
     const Index r = pair.n1 * pair.n2;
     if (pair.skipped || !pair.dT_dq_current) {
@@ -769,7 +795,7 @@ class StepQpAssembly {
         // certification re-solve tightens it, never below min(|T|, s - margin)
         Scalar bound = std::max(backed_off, std::abs(t));
         if (tightening > Scalar(0)) bound = std::max(bound - tightening, std::min(std::abs(t), backed_off));
-        if (may_drop && tightening == Scalar(0) && std::abs(t) + row_reach_(k) < backed_off) {
+        if (may_drop && tightening == Scalar(0) && row_inactive<Scalar>(t, row_reach_(k), backed_off)) {
           p.l(row) = -inf;  // a free row: C keeps finite stale values, never read
           p.u(row) = inf;
           ++dropped_rows_;
@@ -792,11 +818,12 @@ class StepQpAssembly {
                             Index& c_row) {
     const Scalar inf = std::numeric_limits<Scalar>::infinity();
     const Index nq = pair.dw_dq.size();
-    const Scalar backed_off = std::max(limit - settings.writhe_bound_margin, Scalar(0));
+    const Scalar backed_off = backed_off_bound<Scalar>(limit, settings.writhe_bound_margin);
     const Scalar w = std::abs(pair.w);
     bool drop = pair.skipped;
     if (!pair.skipped && settings.drop_inactive_rows && settings.max_step < inf) {
-      drop = tightening == Scalar(0) && w + reach(pair.dw_dq, settings.max_step) < backed_off;
+      drop = tightening == Scalar(0) &&
+             row_inactive<Scalar>(w, reach(pair.dw_dq, settings.max_step), backed_off);
     }
     if (drop) {
       // a free row (skipped or proven inactive): C keeps finite stale values, never read; not
@@ -854,12 +881,11 @@ class StepQpAssembly {
     c_row += r;
   }
 
-  /// max_step * |row|_1 * 1.01: the largest |row dq| the trust region admits (>= the merged
-  /// row's when chains share coordinates: conservative), with a margin for the solver's
-  /// feasibility tolerance on the bounds.
+  /// row_reach_of_norm of the row: the largest |row dq| the trust region admits (>= the merged
+  /// row's when chains share coordinates: conservative).
   template <class Row>
   static Scalar reach(const Row& row, Scalar max_step) {
-    return row.cwiseAbs().sum() * max_step * Scalar(1.01);
+    return row_reach_of_norm<Scalar>(Scalar(row.cwiseAbs().sum()), max_step);
   }
   /// reach() of every row of M into out (M.rows() entries; a matrix without columns, a pair of
   /// constant chains, gives 0): each row's |entries| summed along the row (M is row-major).
@@ -871,9 +897,9 @@ class StepQpAssembly {
       sums.setZero();
       return;
     }
-    for (Index r = 0; r < rows; ++r) sums(r) = M.row(r).cwiseAbs().sum();
-    sums *= max_step;  // (sum * max_step) * 1.01, as reach() rounds it
-    sums *= Scalar(1.01);
+    for (Index r = 0; r < rows; ++r) {
+      sums(r) = row_reach_of_norm<Scalar>(Scalar(M.row(r).cwiseAbs().sum()), max_step);
+    }
   }
 
   /// Joint limits, the trust region and the step limits on dq (the tightest of the three); a
