@@ -295,10 +295,24 @@ def main():
         key("r", "KeyR")
         pr = probe()
         check(pr["view"] == dict(pi["view"], yaw=30, pitch=20, zoom=1), "r resets the view: %s" % pr["view"])
+        # Space plays: the page's current frame (state.frame; the probe is not written while
+        # playing) takes at least two values within 5 s (1/30 s a frame; late animation frames
+        # on a loaded machine only delay it). Space again pauses: the probe then shows the
+        # current frame, and it stays. (The motion loops: a single read after a fixed sleep can
+        # land on the start frame again, which made the old check fail under CI's load.)
         key(" ", "Space")
-        time.sleep(0.25)  # 1/30 s a frame: several frames
+        seen = {browser.evaluate("state.frame")}
+        deadline = time.monotonic() + 5.0
+        while len(seen) < 2 and time.monotonic() < deadline:
+            time.sleep(0.02)
+            seen.add(browser.evaluate("state.frame"))
+        check(len(seen) >= 2, "space plays: frames seen %s" % sorted(seen))
         key(" ", "Space")
-        check(probe()["frame"] != 2, "space plays, space pauses: frame %s" % probe()["frame"])
+        paused = probe()["frame"]
+        check(paused == browser.evaluate("state.frame"), "space pauses: the probe shows frame %s" % paused)
+        time.sleep(0.3)
+        check(probe()["frame"] == paused and browser.evaluate("state.playing") is False,
+              "space pauses: frame %s, then %s" % (paused, probe()["frame"]))
         no_script_error("mouse and keys")
 
         # -- 7. 100k rows -----------------------------------------------------------------------
@@ -309,9 +323,7 @@ def main():
               "100k rows load: %s %s" % (pbig.get("status"), pbig.get("rows")))
         timings["big_parse_ms"] = pbig.get("parse_ms")
         timings["big_load_ms"] = pbig.get("load_ms")
-        # A ceiling that says "it did not hang", 10x the 2 s a quiet machine is held to: CI runs
-        # this beside two builds; the load time itself is printed below.
-        check((pbig.get("load_ms") or 1e9) < 20000, "100k rows: read + parse + first frame in %s ms (< 20000)" % pbig.get("load_ms"))
+        check((pbig.get("load_ms") or 1e9) < 2000, "100k rows: read + parse + first frame in %s ms (< 2000)" % pbig.get("load_ms"))
 
         # -- 8. the file picker: the CSV and its sidecar chosen together ------------------------
         browser.navigate("file://" + urllib.parse.quote(viewer) + "?frame=3", READY)
@@ -325,8 +337,8 @@ def main():
         browser.set_files("#file", [big])
         pq = json.loads(browser.navigate_wait(READY))
         timings["big_picker_ms"] = pq.get("load_ms")
-        check(pq.get("status") == "ready" and pq.get("rows") == 100000 and (pq.get("load_ms") or 1e9) < 20000,
-              "file picker: 100k rows in %s ms (< 20000)" % pq.get("load_ms"))
+        check(pq.get("status") == "ready" and pq.get("rows") == 100000 and (pq.get("load_ms") or 1e9) < 2000,
+              "file picker: 100k rows in %s ms (< 2000)" % pq.get("load_ms"))
         no_script_error("file picker")
     except Exception as e:  # a missing probe field, a browser timeout: the test stops there
         traceback.print_exc()
