@@ -95,27 +95,32 @@ inline bool cpu_has_avx512() {
 #endif
 }
 
-/// True when this build has target t and the CPU runs it.
-inline bool kernel_target_available(KernelTarget t) {
+}  // namespace detail
+
+/// True when this build has target t and the CPU runs it (Build always; Avx2Fma and Avx512
+/// where the build dispatches to them and the CPU has them).
+inline bool writhe_kernel_target_available(KernelTarget t) {
   switch (t) {
     case KernelTarget::Build:
       return true;
     case KernelTarget::Avx2Fma:
-      return TOPOCOORDS_KERNEL_DISPATCH_AVX2 && cpu_has_avx2_fma();
+      return TOPOCOORDS_KERNEL_DISPATCH_AVX2 && detail::cpu_has_avx2_fma();
     case KernelTarget::Avx512:
-      return TOPOCOORDS_KERNEL_DISPATCH_AVX512 && cpu_has_avx512();
+      return TOPOCOORDS_KERNEL_DISPATCH_AVX512 && detail::cpu_has_avx512();
   }
   return false;
 }
+
+namespace detail {
 
 /// The current choice (decided on first use: the widest target available).
 inline KernelTarget writhe_kernel_choice_now() {
   int c = writhe_kernel_choice.load(std::memory_order_relaxed);
   if (c == 0) {
     KernelTarget best = KernelTarget::Build;
-    if (kernel_target_available(KernelTarget::Avx512)) {
+    if (writhe_kernel_target_available(KernelTarget::Avx512)) {
       best = KernelTarget::Avx512;
-    } else if (kernel_target_available(KernelTarget::Avx2Fma)) {
+    } else if (writhe_kernel_target_available(KernelTarget::Avx2Fma)) {
       best = KernelTarget::Avx2Fma;
     }
     int expected = 0;
@@ -129,12 +134,6 @@ inline KernelTarget writhe_kernel_choice_now() {
 }
 
 }  // namespace detail
-
-/// True when this build has target t and the CPU runs it (Build always; Avx2Fma and Avx512
-/// where the build dispatches to them and the CPU has them).
-inline bool writhe_kernel_target_available(KernelTarget t) {
-  return detail::kernel_target_available(t);
-}
 
 /// The target the kernels run with now: the widest available, unless set_writhe_kernel_target
 /// chose another.

@@ -31,34 +31,19 @@
 #undef TOPOCOORDS_KERNEL_NAMESPACE_BEGIN
 #undef TOPOCOORDS_KERNEL_NAMESPACE_END
 
+#if TOPOCOORDS_KERNEL_PASS == 1 || TOPOCOORDS_KERNEL_PASS == 2
+// The dispatched passes: AVX2 + FMA (1) or AVX-512F with them (2), in a namespace of their own.
+#define TOPOCOORDS_SIMD_LEVEL (TOPOCOORDS_KERNEL_PASS + 1)
+#define TOPOCOORDS_SIMD_FMA 1
+#define TOPOCOORDS_SIMD_SSE41 1
+#define TOPOCOORDS_SIMD_AVX2 1
+#define TOPOCOORDS_SIMD_SCALAR_FMA 1
 #if TOPOCOORDS_KERNEL_PASS == 1
-#define TOPOCOORDS_SIMD_LEVEL 2
-#define TOPOCOORDS_SIMD_FMA 1
-#define TOPOCOORDS_SIMD_SSE41 1
-#define TOPOCOORDS_SIMD_AVX2 1
-#define TOPOCOORDS_SIMD_SCALAR_FMA 1
-#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN \
-  namespace topocoords {                  \
-  namespace detail {                      \
-  namespace avx2_fma {
-#define TOPOCOORDS_KERNEL_NAMESPACE_END \
-  }                                     \
-  }                                     \
-  }
-#elif TOPOCOORDS_KERNEL_PASS == 2
-#define TOPOCOORDS_SIMD_LEVEL 3
-#define TOPOCOORDS_SIMD_FMA 1
-#define TOPOCOORDS_SIMD_SSE41 1
-#define TOPOCOORDS_SIMD_AVX2 1
-#define TOPOCOORDS_SIMD_SCALAR_FMA 1
-#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN \
-  namespace topocoords {                  \
-  namespace detail {                      \
-  namespace avx512 {
-#define TOPOCOORDS_KERNEL_NAMESPACE_END \
-  }                                     \
-  }                                     \
-  }
+#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN namespace topocoords::detail::avx2_fma {
+#else
+#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN namespace topocoords::detail::avx512 {
+#endif
+#define TOPOCOORDS_KERNEL_NAMESPACE_END }
 #else
 #if defined(TOPOCOORDS_SIMD_GENERIC)
 #define TOPOCOORDS_SIMD_LEVEL 0
@@ -93,10 +78,6 @@
 #else
 #define TOPOCOORDS_SIMD_SCALAR_FMA 0
 #endif
-#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN \
-  namespace topocoords {                  \
-  namespace detail {
-#define TOPOCOORDS_KERNEL_NAMESPACE_END \
-  }                                     \
-  }
+#define TOPOCOORDS_KERNEL_NAMESPACE_BEGIN namespace topocoords::detail {
+#define TOPOCOORDS_KERNEL_NAMESPACE_END }
 #endif

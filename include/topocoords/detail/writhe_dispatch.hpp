@@ -75,33 +75,18 @@ namespace detail {
 /// the last call (WritheWorkspace::last_recomputed, ...). Grown by the target that runs.
 template <class T>
 struct KernelScratch {
-  WritheScratch<T> build;
+  WritheScratch<T> build_scratch;
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX2
-  avx2_fma::WritheScratch<T> avx2;
+  avx2_fma::WritheScratch<T> avx2_scratch;
 #endif
 #if TOPOCOORDS_KERNEL_DISPATCH_AVX512
-  avx512::WritheScratch<T> wide;
+  avx512::WritheScratch<T> avx512_scratch;
 #endif
   std::ptrdiff_t last_recomputed = 0;
   std::ptrdiff_t last_alternate = 0;
   std::ptrdiff_t last_precise = 0;
 
-  void resize(std::ptrdiff_t N1, std::ptrdiff_t N2) {
-    switch (writhe_kernel_choice_now()) {
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
-      case KernelTarget::Avx2Fma:
-        avx2.resize(N1, N2);
-        return;
-#endif
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
-      case KernelTarget::Avx512:
-        wide.resize(N1, N2);
-        return;
-#endif
-      default:
-        build.resize(N1, N2);
-    }
-  }
+  void resize(std::ptrdiff_t N1, std::ptrdiff_t N2);
   void clear_counts() {
     last_recomputed = 0;
     last_alternate = 0;
@@ -115,6 +100,31 @@ struct KernelScratch {
   }
 };
 
+/// Calls run(pass, scratch) with the KernelPass value and the scratch of the current target (the
+/// one switch over the targets).
+template <class T, class Run>
+inline void with_kernel_target(KernelScratch<T>& ks, const Run& run) {
+  switch (writhe_kernel_choice_now()) {
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
+    case KernelTarget::Avx2Fma:
+      run(avx2_fma::KernelPass{}, ks.avx2_scratch);
+      return;
+#endif
+#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
+    case KernelTarget::Avx512:
+      run(avx512::KernelPass{}, ks.avx512_scratch);
+      return;
+#endif
+    default:
+      run(KernelPass{}, ks.build_scratch);
+  }
+}
+
+template <class T>
+inline void KernelScratch<T>::resize(std::ptrdiff_t N1, std::ptrdiff_t N2) {
+  with_kernel_target(*this, [&](auto, auto& ws) { ws.resize(N1, N2); });
+}
+
 /// batched_writhe (detail/writhe_kernel.hpp) with the current target; accurate_fn(i, j) is passed
 /// on type-erased (AccurateEntry), so the kernels' columns are compiled once per T and target.
 template <class T, class D1, class D2, class Accurate>
@@ -122,23 +132,10 @@ inline void dispatch_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::Matrix
                             bool self, T* out, std::ptrdiff_t ld, KernelScratch<T>& ks,
                             const Accurate& accurate_fn, const ParallelSettings& par) {
   const AccurateEntry<T> accurate(accurate_fn);
-  switch (writhe_kernel_choice_now()) {
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
-    case KernelTarget::Avx2Fma:
-      avx2_fma::batched_writhe<T>(P1, P2, self, out, ld, ks.avx2, accurate, par);
-      ks.take_counts(ks.avx2);
-      return;
-#endif
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
-    case KernelTarget::Avx512:
-      avx512::batched_writhe<T>(P1, P2, self, out, ld, ks.wide, accurate, par);
-      ks.take_counts(ks.wide);
-      return;
-#endif
-    default:
-      batched_writhe<T>(P1, P2, self, out, ld, ks.build, accurate, par);
-      ks.take_counts(ks.build);
-  }
+  with_kernel_target(ks, [&](auto pass, auto& ws) {
+    batched_writhe(pass, P1, P2, self, out, ld, ws, accurate, par);  // the pass's, by ADL
+    ks.take_counts(ws);
+  });
 }
 
 /// batched_writhe_gradients (detail/writhe_gradient_kernel.hpp) with the current target (the
@@ -149,23 +146,10 @@ inline void dispatch_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
                                       std::ptrdiff_t ldg, KernelScratch<T>& ks,
                                       const Accurate& accurate_fn, const ParallelSettings& par) {
   const AccurateGradient<T> accurate(accurate_fn);
-  switch (writhe_kernel_choice_now()) {
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX2
-    case KernelTarget::Avx2Fma:
-      avx2_fma::batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.avx2, accurate, par);
-      ks.take_counts(ks.avx2);
-      return;
-#endif
-#if TOPOCOORDS_KERNEL_DISPATCH_AVX512
-    case KernelTarget::Avx512:
-      avx512::batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.wide, accurate, par);
-      ks.take_counts(ks.wide);
-      return;
-#endif
-    default:
-      batched_writhe_gradients<T>(P1, P2, self, G, ldg, ks.build, accurate, par);
-      ks.take_counts(ks.build);
-  }
+  with_kernel_target(ks, [&](auto pass, auto& ws) {
+    batched_writhe_gradients(pass, P1, P2, self, G, ldg, ws, accurate, par);
+    ks.take_counts(ws);
+  });
 }
 
 }  // namespace detail

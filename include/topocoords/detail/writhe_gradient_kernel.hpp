@@ -275,19 +275,14 @@ inline void gradient_columns(const PreparedChains<T>& pc, std::ptrdiff_t n1, std
 /// (P2 is P1) only the rows of pairs i < j - 1 are written. accurate(i, j, out12) recomputes one
 /// row with segment_gli_gradient. par as for batched_writhe.
 template <class T, class D1, class D2, class Accurate>
-inline void batched_writhe_gradients(const Eigen::MatrixBase<D1>& P1,
+inline void batched_writhe_gradients(KernelPass, const Eigen::MatrixBase<D1>& P1,
                                      const Eigen::MatrixBase<D2>& P2, bool self, T* G,
                                      std::ptrdiff_t ldg, WritheScratch<T>& ws,
                                      const Accurate& accurate, const ParallelSettings& par) {
-  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
-  ws.last_recomputed = 0;
-  ws.last_alternate = 0;
-  ws.last_precise = 0;
-  if (N1 <= 1 || N2 <= 1) {
-    return;
+  PreparedChains<T> pc{};
+  if (start_call(P1, P2, self, ws, pc)) {
+    gradient_columns<T>(pc, P1.cols() - 1, P2.cols() - 1, self, G, ldg, ws, accurate, par);
   }
-  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
-  gradient_columns<T>(pc, N1 - 1, N2 - 1, self, G, ldg, ws, accurate, par);
 }
 
 TOPOCOORDS_KERNEL_NAMESPACE_END

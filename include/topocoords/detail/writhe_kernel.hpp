@@ -260,18 +260,14 @@ inline void writhe_columns(const PreparedChains<T>& pc, std::ptrdiff_t n1, std::
 /// accurate(i, j) recomputes one entry with the scalar kernel. par splits large matrices into
 /// column blocks run as tasks (results identical to the serial ones).
 template <class T, class D1, class D2, class Accurate>
-inline void batched_writhe(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2,
-                           bool self, T* out, std::ptrdiff_t ld, WritheScratch<T>& ws,
-                           const Accurate& accurate, const ParallelSettings& par) {
-  const std::ptrdiff_t N1 = P1.cols(), N2 = P2.cols();
-  ws.last_recomputed = 0;
-  ws.last_alternate = 0;
-  ws.last_precise = 0;
-  if (N1 <= 1 || N2 <= 1) {
-    return;
+inline void batched_writhe(KernelPass, const Eigen::MatrixBase<D1>& P1,
+                           const Eigen::MatrixBase<D2>& P2, bool self, T* out, std::ptrdiff_t ld,
+                           WritheScratch<T>& ws, const Accurate& accurate,
+                           const ParallelSettings& par) {
+  PreparedChains<T> pc{};
+  if (start_call(P1, P2, self, ws, pc)) {
+    writhe_columns<T>(pc, P1.cols() - 1, P2.cols() - 1, self, out, ld, ws, accurate, par);
   }
-  const PreparedChains<T> pc = prepare_points<T>(P1, P2, self, ws);
-  writhe_columns<T>(pc, N1 - 1, N2 - 1, self, out, ld, ws, accurate, par);
 }
 
 TOPOCOORDS_KERNEL_NAMESPACE_END

@@ -33,6 +33,11 @@ template <class T>
 using KernelOps = typename std::conditional<is_fast_writhe_scalar<T>::value,
                                             typename simd::NativeOps<T>::type, simd::Ops1<T>>::type;
 
+/// The type of this pass (detail/kernel_pass.hpp): the first argument of its entry points, so that
+/// detail/writhe_dispatch.hpp names the pass to run by a value and argument-dependent lookup finds
+/// that pass's batched_writhe / batched_writhe_gradients.
+struct KernelPass {};
+
 /// The storage types (detail/writhe_storage.hpp) at this pass's width.
 template <class T>
 using ColumnLayout = ColumnLayoutOf<T, KernelOps<T>::width>;
@@ -217,6 +222,21 @@ inline PreparedChains<T> prepare_points(const Eigen::MatrixBase<D1>& P1,
   pc.bad1 = ws.bad1.data();
   pc.bad2 = ws.bad2.data();
   return pc;
+}
+
+/// The start of every kernel call: clears the scratch's fallback counts and, when both chains have
+/// a segment, prepares them into pc (prepare_points). False when there is nothing to compute.
+template <class T, class D1, class D2>
+inline bool start_call(const Eigen::MatrixBase<D1>& P1, const Eigen::MatrixBase<D2>& P2, bool self,
+                       WritheScratch<T>& ws, PreparedChains<T>& pc) {
+  ws.last_recomputed = 0;
+  ws.last_alternate = 0;
+  ws.last_precise = 0;
+  if (P1.cols() <= 1 || P2.cols() <= 1) {
+    return false;
+  }
+  pc = prepare_points<T>(P1, P2, self, ws);
+  return true;
 }
 
 TOPOCOORDS_KERNEL_NAMESPACE_END
