@@ -161,6 +161,25 @@ void set_lane_counters(benchmark::State& state, const topocoords::WritheWorkspac
 #endif
 }
 
+/// Times writhe_matrix_into(P1, P2) (n x n segments, one workspace and result reused) with the
+/// pair rate and the lane counters.
+template <class S>
+void time_writhe_matrix_into(benchmark::State& state,
+                             const Eigen::Matrix<S, 3, Eigen::Dynamic>& P1,
+                             const Eigen::Matrix<S, 3, Eigen::Dynamic>& P2) {
+  const Eigen::Index n1 = P1.cols() - 1, n2 = P2.cols() - 1;
+  topocoords::WritheWorkspace<S> ws;
+  // Touched before timing: first-touch page faults of a large T are not the kernel's cost.
+  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
+      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n1, n2);
+  for (auto _ : state) {
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    benchmark::DoNotOptimize(T.data());
+  }
+  set_pair_rate(state, double(n1) * double(n2));
+  set_lane_counters(state, ws, double(n1) * double(n2));
+}
+
 // ---------------------------------------------------------------------------------------------
 
 void BM_segment_gli(benchmark::State& state) {
@@ -208,16 +227,7 @@ void BM_writhe_matrix(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const auto P1 = random_walk<S>(3, n, chain_step(n));
   const auto P2 = random_walk<S>(4, n, chain_step(n));
-  topocoords::WritheWorkspace<S> ws;
-  // Touched before timing: first-touch page faults of a large T are not the kernel's cost.
-  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
-      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n, n);
-  for (auto _ : state) {
-    topocoords::writhe_matrix_into(P1, P2, T, ws);
-    benchmark::DoNotOptimize(T.data());
-  }
-  set_pair_rate(state, double(n) * n);
-  set_lane_counters(state, ws, double(n) * n);
+  time_writhe_matrix_into(state, P1, P2);
 }
 BENCHMARK_TEMPLATE(BM_writhe_matrix, double)
     ->Arg(8)
@@ -274,16 +284,7 @@ void BM_writhe_matrix_random_segments(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const auto P1 = random_points<S>(5, n + 1);
   const auto P2 = random_points<S>(6, n + 1);
-  topocoords::WritheWorkspace<S> ws;
-  // Touched before timing: first-touch page faults of a large T are not the kernel's cost.
-  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
-      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n, n);
-  for (auto _ : state) {
-    topocoords::writhe_matrix_into(P1, P2, T, ws);
-    benchmark::DoNotOptimize(T.data());
-  }
-  set_pair_rate(state, double(n) * n);
-  set_lane_counters(state, ws, double(n) * n);
+  time_writhe_matrix_into(state, P1, P2);
 }
 BENCHMARK_TEMPLATE(BM_writhe_matrix_random_segments, double)
     ->Arg(1000)
@@ -324,13 +325,18 @@ std::vector<Eigen::Matrix3Xd> small_chains(std::uint64_t seed, int points) {
 }
 
 /// writhe_matrix_into of every frame (one workspace, one result matrix, both reused).
-void BM_small_writhe_matrix(benchmark::State& state) {
-  const int N = static_cast<int>(state.range(0));
-  const auto chains = small_chains(100, N);
-  topocoords::WritheWorkspace<double> ws;
-  Eigen::MatrixXd T = Eigen::MatrixXd::Zero(N - 1, N - 1);
+/// Times writhe_matrix_into over the 256 frames of N-point chains (as S).
+template <class S>
+void time_small_frames(benchmark::State& state, int N) {
+  std::vector<Eigen::Matrix<S, 3, Eigen::Dynamic>> chains;
+  for (const auto& m : small_chains(100, N)) {
+    chains.push_back(m.template cast<S>());
+  }
+  topocoords::WritheWorkspace<S> ws;
+  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
+      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(N - 1, N - 1);
   for (auto _ : state) {
-    double acc = 0;
+    S acc = 0;
     for (std::size_t f = 0; f < kFrames; ++f) {
       topocoords::writhe_matrix_into(chains[2 * f], chains[2 * f + 1], T, ws);
       acc += T(0, 0);
@@ -338,6 +344,10 @@ void BM_small_writhe_matrix(benchmark::State& state) {
     benchmark::DoNotOptimize(acc);
   }
   set_pair_rate(state, static_cast<double>(kFrames) * (N - 1) * (N - 1));
+}
+
+void BM_small_writhe_matrix(benchmark::State& state) {
+  time_small_frames<double>(state, static_cast<int>(state.range(0)));
 }
 BENCHMARK(BM_small_writhe_matrix)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMicrosecond);
 
@@ -395,36 +405,13 @@ void BM_writhe_matrix_target(benchmark::State& state) {
     state.SkipWithError("target not available in this build or on this CPU");
     return;
   }
-  topocoords::WritheWorkspace<S> ws;
   if (n <= 16) {
-    const auto chains = small_chains(100, n);
-    std::vector<Eigen::Matrix<S, 3, Eigen::Dynamic>> c;
-    for (const auto& m : chains) {
-      c.push_back(m.template cast<S>());
-    }
-    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
-        Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n - 1, n - 1);
-    for (auto _ : state) {
-      S acc = 0;
-      for (std::size_t f = 0; f < kFrames; ++f) {
-        topocoords::writhe_matrix_into(c[2 * f], c[2 * f + 1], T, ws);
-        acc += T(0, 0);
-      }
-      benchmark::DoNotOptimize(acc);
-    }
-    set_pair_rate(state, static_cast<double>(kFrames) * (n - 1) * (n - 1));
+    time_small_frames<S>(state, n);
     return;
   }
-  const auto P1 = random ? random_points<S>(5, n + 1) : random_walk<S>(3, n, chain_step(n));
-  const auto P2 = random ? random_points<S>(6, n + 1) : random_walk<S>(4, n, chain_step(n));
-  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> T =
-      Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>::Zero(n, n);
-  for (auto _ : state) {
-    topocoords::writhe_matrix_into(P1, P2, T, ws);
-    benchmark::DoNotOptimize(T.data());
-  }
-  set_pair_rate(state, double(n) * n);
-  set_lane_counters(state, ws, double(n) * n);
+  time_writhe_matrix_into<S>(
+      state, random ? random_points<S>(5, n + 1) : random_walk<S>(3, n, chain_step(n)),
+      random ? random_points<S>(6, n + 1) : random_walk<S>(4, n, chain_step(n)));
 }
 BENCHMARK_TEMPLATE(BM_writhe_matrix_target, double)
     ->ArgNames({"n", "random", "target"})
