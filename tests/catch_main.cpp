@@ -1,8 +1,8 @@
 // The Catch2 main shared by every test executable. It installs the throwing precondition
 // handler so that tests can REQUIRE_THROWS_AS(..., topocoords::EnsureFailure), and runs the
 // writhe kernels with the target TOPOCOORDS_TEST_KERNEL_TARGET names ("build", "avx2_fma" or
-// "avx512"; unset: the automatic choice), so that tests/CMakeLists.txt can run the kernel tests once per
-// target (topocoords/kernel_target.hpp).
+// "avx512"; unset: the automatic choice), so that tests/CMakeLists.txt can run the kernel tests
+// once per target (topocoords/kernel_target.hpp).
 #define CATCH_CONFIG_RUNNER
 #include <catch2/catch.hpp>
 

@@ -16,8 +16,9 @@
 // Accuracy and speed: for float and double a batched, explicitly vectorised kernel
 // (detail/writhe_kernel.hpp; SSE2, AVX, AVX-512 or plain scalar code, whatever the compiler
 // flags enable, and on x86-64 also AVX2 + FMA and AVX-512 copies chosen at run time:
-// topocoords/kernel_target.hpp) computes whole columns of T with a two-triangle solid-angle formula. Pairs that
-// are ill-conditioned for it are evaluated with the other diagonal split when that one is
+// topocoords/kernel_target.hpp) computes whole columns of T with a two-triangle solid-angle
+// formula. Pairs that are ill-conditioned for it are evaluated with the other diagonal split
+// when that one is
 // well-conditioned, else (an endpoint near the other segment) with the same formula in
 // double-double, else (shared or vanishing corners, crossings decided by rounding) by
 // segment_gli. Entries are within ~1e-15 of the exact GLI (double; a few float eps in float;
