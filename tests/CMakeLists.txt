@@ -3,13 +3,39 @@
 find_package(Catch2 2.13 REQUIRED)
 include(Catch)
 
-add_library(topocoords_catch_main OBJECT catch_main.cpp)
-target_link_libraries(topocoords_catch_main PUBLIC Catch2::Catch2 topocoords::topocoords)
-target_compile_features(topocoords_catch_main PUBLIC cxx_std_17)
+# Where the writhe kernels' dispatched copies (topocoords/kernel_target.hpp) are compiled: ALL
+# (every test, as a user's build), or KERNEL_TESTS (test_writhe and test_jacobian, which test
+# every target; the other tests, their Catch2 runner and their instantiation library are built
+# with TOPOCOORDS_NO_KERNEL_DISPATCH and run the build's own copy). The sanitizer preset uses
+# KERNEL_TESTS: the copies are a sixth of a unit's compile time under ASan.
+set(TOPOCOORDS_TESTS_KERNEL_DISPATCH "ALL" CACHE STRING
+    "ALL or KERNEL_TESTS: the tests that compile the dispatched writhe kernel copies")
+set_property(CACHE TOPOCOORDS_TESTS_KERNEL_DISPATCH PROPERTY STRINGS ALL KERNEL_TESTS)
+if(NOT TOPOCOORDS_TESTS_KERNEL_DISPATCH MATCHES "^(ALL|KERNEL_TESTS)$")
+  message(FATAL_ERROR "TOPOCOORDS_TESTS_KERNEL_DISPATCH=${TOPOCOORDS_TESTS_KERNEL_DISPATCH}: "
+                      "ALL or KERNEL_TESTS")
+endif()
+set(_tc_kernel_tests test_writhe test_jacobian)
+set(_tc_no_dispatch_definitions "")
+if(TOPOCOORDS_TESTS_KERNEL_DISPATCH STREQUAL "KERNEL_TESTS")
+  set(_tc_no_dispatch_definitions TOPOCOORDS_NO_KERNEL_DISPATCH)
+endif()
+
 # Catch2's runner is not code under test: -O1 (after the build type's flags, so it wins) halves
 # its compile time (21 s at -O3 with gcc 12, 12 s at -O1), and it is not instrumented by the
-# sanitizer preset (clang 14 ASan + UBSan -O1: 38 s; the tests linking it still are).
-target_compile_options(topocoords_catch_main PRIVATE -O1 -fno-sanitize=all)
+# sanitizer preset (clang 14 ASan + UBSan -O1: 38 s; the tests linking it still are). It reads
+# the kernel target (catch_main.cpp), so it is built with each dispatch setting its tests use.
+function(_tc_add_catch_main target)
+  add_library(${target} OBJECT catch_main.cpp)
+  target_link_libraries(${target} PUBLIC Catch2::Catch2 topocoords::topocoords)
+  target_compile_features(${target} PUBLIC cxx_std_17)
+  target_compile_options(${target} PRIVATE -O1 -fno-sanitize=all)
+  target_compile_definitions(${target} PUBLIC ${ARGN})
+endfunction()
+_tc_add_catch_main(topocoords_catch_main)
+if(_tc_no_dispatch_definitions)
+  _tc_add_catch_main(topocoords_catch_main_no_dispatch ${_tc_no_dispatch_definitions})
+endif()
 
 # Reference arithmetic for the oracles: __float128 through libquadmath where the toolchain has
 # it (gcc and clang on x86-64 Linux), else long double.
@@ -34,7 +60,7 @@ set(_tc_instantiated_tests test_step test_step_guard test_step_metric test_step_
     test_interpolate test_keyframe test_loops test_paths test_qp test_qp_degenerate test_qp_ipopt
     test_characters test_drag)
 topocoords_add_instantiations(topocoords_test_instantiations SCALARS float double "long double"
-                              DEFINITIONS TOPOCOORDS_ENABLE_ENSURE=1)
+                              DEFINITIONS TOPOCOORDS_ENABLE_ENSURE=1 ${_tc_no_dispatch_definitions})
 
 # Adapter tests (test_qp_<solver>.cpp) are built only when their package was found.
 set(_tc_adapter_tests test_qp_ipopt)
@@ -54,8 +80,12 @@ foreach(_src IN LISTS _tc_test_sources)
   if(_tc_adapter GREATER -1)
     target_link_libraries(${_name} PRIVATE ${_tc_adapter_target})
   endif()
-  target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings
-                                         topocoords_catch_main)
+  target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
+  if(_tc_no_dispatch_definitions AND NOT _name IN_LIST _tc_kernel_tests)
+    target_link_libraries(${_name} PRIVATE topocoords_catch_main_no_dispatch)
+  else()
+    target_link_libraries(${_name} PRIVATE topocoords_catch_main)
+  endif()
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   if(_name IN_LIST _tc_instantiated_tests)
     target_link_libraries(${_name} PRIVATE topocoords_test_instantiations)
@@ -80,7 +110,7 @@ endforeach()
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _tc_build_type)
 set(_tc_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_tc_build_type}}")
 if(NOT _tc_flags MATCHES "-fsanitize")
-  foreach(_name test_writhe test_jacobian)
+  foreach(_name IN LISTS _tc_kernel_tests)
     if(TARGET ${_name})
       foreach(_target build avx2_fma)
         catch_discover_tests(${_name} TEST_PREFIX "${_name}[${_target}]:"
