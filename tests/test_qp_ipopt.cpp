@@ -55,12 +55,13 @@ namespace {
 
 /// Trials of a random sweep: `full`, or full / TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR (>= 1) when
 /// that is set (CI's sanitizer build, where these sweeps dominate the test time: the adapter's
-/// code runs instrumented, Ipopt's own does not; the Release build runs them in full). The
-/// first trials are the full sweep's: same seeds, same problems.
+/// code runs instrumented, Ipopt's own does not; the Release build runs them in full), but at
+/// least 4 (or full): a sweep's coverage checks (the lifted Gram form chosen at least once, ...)
+/// need a few trials. The first trials are the full sweep's: same seeds, same problems.
 int sweep_trials(int full) {
   int divisor = 1;
   if (const char* env = std::getenv("TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR")) divisor = std::max(1, std::atoi(env));
-  return std::max(1, full / divisor);
+  return std::max(std::min(full, 4), full / divisor);
 }
 
 const double kInf = std::numeric_limits<double>::infinity();
