@@ -7,7 +7,7 @@ include(Catch)
 # (every test, as a user's build), or KERNEL_TESTS (test_writhe and test_jacobian, which test
 # every target; the other tests, their Catch2 runner and their instantiation library are built
 # with TOPOCOORDS_NO_KERNEL_DISPATCH and run the build's own copy). The sanitizer preset uses
-# KERNEL_TESTS: the copies are a sixth of a unit's compile time under ASan.
+# KERNEL_TESTS (what the copies cost: docs/performance.md, "CI (.ci/run)").
 set(TOPOCOORDS_TESTS_KERNEL_DISPATCH "ALL" CACHE STRING
     "ALL or KERNEL_TESTS: the tests that compile the dispatched writhe kernel copies")
 set_property(CACHE TOPOCOORDS_TESTS_KERNEL_DISPATCH PROPERTY STRINGS ALL KERNEL_TESTS)
@@ -36,6 +36,14 @@ _tc_add_catch_main(topocoords_catch_main)
 if(_tc_no_dispatch_definitions)
   _tc_add_catch_main(topocoords_catch_main_no_dispatch ${_tc_no_dispatch_definitions})
 endif()
+# _tc_link_catch_main(<test>): the runner built with the test's dispatch setting (tests/viewer too).
+function(_tc_link_catch_main name)
+  if(_tc_no_dispatch_definitions AND NOT name IN_LIST _tc_kernel_tests)
+    target_link_libraries(${name} PRIVATE topocoords_catch_main_no_dispatch)
+  else()
+    target_link_libraries(${name} PRIVATE topocoords_catch_main)
+  endif()
+endfunction()
 
 # Reference arithmetic for the oracles: __float128 through libquadmath where the toolchain has
 # it (gcc and clang on x86-64 Linux), else long double.
@@ -81,11 +89,7 @@ foreach(_src IN LISTS _tc_test_sources)
     target_link_libraries(${_name} PRIVATE ${_tc_adapter_target})
   endif()
   target_link_libraries(${_name} PRIVATE topocoords::topocoords topocoords_warnings)
-  if(_tc_no_dispatch_definitions AND NOT _name IN_LIST _tc_kernel_tests)
-    target_link_libraries(${_name} PRIVATE topocoords_catch_main_no_dispatch)
-  else()
-    target_link_libraries(${_name} PRIVATE topocoords_catch_main)
-  endif()
+  _tc_link_catch_main(${_name})
   target_include_directories(${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   if(_name IN_LIST _tc_instantiated_tests)
     target_link_libraries(${_name} PRIVATE topocoords_test_instantiations)

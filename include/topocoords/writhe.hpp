@@ -18,9 +18,8 @@
 // flags enable, and on x86-64 also AVX2 + FMA and AVX-512 copies chosen at run time:
 // topocoords/kernel_target.hpp) computes whole columns of T with a two-triangle solid-angle
 // formula. Pairs that are ill-conditioned for it are evaluated with the other diagonal split
-// when that one is
-// well-conditioned, else (an endpoint near the other segment) with the same formula in
-// double-double, else (shared or vanishing corners, crossings decided by rounding) by
+// when that one is well-conditioned, else (an endpoint near the other segment) with the same
+// formula in double-double, else (shared or vanishing corners, crossings decided by rounding) by
 // segment_gli. Entries are within ~1e-15 of the exact GLI (double; a few float eps in float;
 // relative 1e-12 for far pairs) except those taken from segment_gli, which carry its accuracy
 // (gli.hpp), and are exactly 0 where segment_gli is 0 because of a shared or coincident point

@@ -1,7 +1,7 @@
 # clang-tidy on the headers: tidy_headers.cpp is compiled with clang-tidy as the compiler's
 # companion (CXX_CLANG_TIDY), so the build fails on any finding (.clang-tidy: WarningsAsErrors).
 # The compiler's own pass is -fsyntax-only (an object library whose object nothing uses): the
-# unit is never run, and its code generation was a tenth of the step's time.
+# unit is never run, so it needs no code.
 find_program(TOPOCOORDS_CLANG_TIDY_EXE NAMES clang-tidy-14 clang-tidy REQUIRED)
 add_library(tidy_headers OBJECT tidy_headers.cpp)
 target_link_libraries(tidy_headers PRIVATE topocoords::topocoords topocoords_warnings)

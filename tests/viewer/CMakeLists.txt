@@ -3,11 +3,7 @@
 # when chromium and Python 3 are found: -DTOPOCOORDS_CHROMIUM=OFF skips it). docs/viewer.md.
 add_executable(test_sidecar test_sidecar.cpp)
 target_link_libraries(test_sidecar PRIVATE topocoords::topocoords topocoords_warnings)
-if(TARGET topocoords_catch_main_no_dispatch)
-  target_link_libraries(test_sidecar PRIVATE topocoords_catch_main_no_dispatch)
-else()
-  target_link_libraries(test_sidecar PRIVATE topocoords_catch_main)
-endif()
+_tc_link_catch_main(test_sidecar)
 target_include_directories(test_sidecar PRIVATE "${PROJECT_SOURCE_DIR}/examples")
 catch_discover_tests(test_sidecar TEST_PREFIX "test_sidecar:" PROPERTIES LABELS viewer)
 
