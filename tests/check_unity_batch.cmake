@@ -16,5 +16,6 @@ list(LENGTH _all _n_all)
 list(LENGTH _members _n_members)
 message(STATUS "${EXE}: ${_n_all} cases, ${_n_members} in ${MEMBERS}")
 if(_n_all EQUAL 0 OR NOT _n_all EQUAL _n_members)
-  message(FATAL_ERROR "${EXE}: ${_n_all} cases but ${_n_members} in the files of the batch (${MEMBERS})")
+  message(FATAL_ERROR
+          "${EXE}: ${_n_all} cases but ${_n_members} in the files of the batch (${MEMBERS})")
 endif()
