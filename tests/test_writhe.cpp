@@ -11,8 +11,10 @@
 #include <Eigen/Geometry>
 #include <unsupported/Eigen/AutoDiff>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <random>
@@ -850,32 +852,39 @@ TEST_CASE("writhe_matrix: the parallel path is bit-identical to the serial one",
   REQUIRE(fallback0 > 0);
   ReverseHook hook;
   // tasks_per_thread 1: one block per thread; 4: the default; 40 and 200: tasks of a few columns
-  // and (257 columns, capped) one column each; 0 counts as 1.
-  for (int threads : {2, 3, 7, 0}) {
-    for (int per : {1, 4, 40, 200, 0}) {
-      for (bool custom : {false, true}) {
-        topocoords::ParallelSettings par;
-        par.threads = threads;
-        par.tasks_per_thread = per;
-        par.min_pairs = 0;
-        if (custom) {
-          par.parallel_for = hook.make();
-        }
-        topocoords::WritheWorkspace<double> ws;
-        ws.set_parallel(par);
-        Eigen::MatrixXd T(300, 257), S(289, 289);
-        hook.last_tasks = 0;
-        topocoords::writhe_matrix_into(P1, P2, T, ws);
-        CAPTURE(threads, per, custom);
-        CHECK((T.array() == T0.array()).all());
-        CHECK(ws.last_recomputed() + ws.last_alternate() + ws.last_precise() == fallback0);
-        if (custom && threads > 1) {
-          CHECK(hook.last_tasks == std::min<std::ptrdiff_t>(257, threads * std::max(per, 1)));
-        }
-        topocoords::self_writhe_matrix_into(P, S, ws);
-        CHECK((S.array() == S0.array()).all());
-      }
+  // and (257 columns, capped) one column each; 0 counts as 1. Run k takes threads[k % 4],
+  // per[k % 5] and custom[(k + k / 20) % 2]: the 40 runs are every combination, and any first
+  // 10 of them every value of each (TOPOCOORDS_TEST_PARALLEL_RUNS: the sanitizer build's count).
+  const int thread_counts[] = {2, 3, 7, 0};
+  const int tasks_per_thread[] = {1, 4, 40, 200, 0};
+  int runs = 40;
+  if (const char* env = std::getenv("TOPOCOORDS_TEST_PARALLEL_RUNS")) {
+    runs = std::min(40, std::max(10, std::atoi(env)));
+  }
+  for (int k = 0; k < runs; ++k) {
+    const int threads = thread_counts[k % 4];
+    const int per = tasks_per_thread[k % 5];
+    const bool custom = (k + k / 20) % 2 == 1;
+    topocoords::ParallelSettings par;
+    par.threads = threads;
+    par.tasks_per_thread = per;
+    par.min_pairs = 0;
+    if (custom) {
+      par.parallel_for = hook.make();
     }
+    topocoords::WritheWorkspace<double> ws;
+    ws.set_parallel(par);
+    Eigen::MatrixXd T(300, 257), S(289, 289);
+    hook.last_tasks = 0;
+    topocoords::writhe_matrix_into(P1, P2, T, ws);
+    CAPTURE(threads, per, custom);
+    CHECK((T.array() == T0.array()).all());
+    CHECK(ws.last_recomputed() + ws.last_alternate() + ws.last_precise() == fallback0);
+    if (custom && threads > 1) {
+      CHECK(hook.last_tasks == std::min<std::ptrdiff_t>(257, threads * std::max(per, 1)));
+    }
+    topocoords::self_writhe_matrix_into(P, S, ws);
+    CHECK((S.array() == S0.array()).all());
   }
   CHECK(hook.calls >= 6);
   // Below min_pairs the hook is not called.
