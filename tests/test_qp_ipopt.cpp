@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "support/qp_problems.hpp"
+#include "support/test_counts.hpp"
 #include "topocoords/kinematics.hpp"
 #include "topocoords/kinematics/models.hpp"
 #include "topocoords/desired.hpp"
@@ -59,8 +60,7 @@ namespace {
 /// least 4 (or full): a sweep's coverage checks (the lifted Gram form chosen at least once, ...)
 /// need a few trials. The first trials are the full sweep's: same seeds, same problems.
 int sweep_trials(int full) {
-  int divisor = 1;
-  if (const char* env = std::getenv("TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR")) divisor = std::max(1, std::atoi(env));
+  const int divisor = topocoords_test::env_count("TOPOCOORDS_TEST_IPOPT_SWEEP_DIVISOR", 1, 1, 1 << 20);
   return std::max(std::min(full, 4), full / divisor);
 }
 

@@ -20,6 +20,7 @@
 
 #include "support/counting_new.hpp"
 #include "support/serial_chains.hpp"
+#include "support/test_counts.hpp"
 #include "topocoords/distance.hpp"
 #include "topocoords/step.hpp"
 #include "topocoords/writhe.hpp"
@@ -154,8 +155,8 @@ SelfRun self_writhe_run(int segments, double target, bool guarded, int frames, d
 
 TEST_CASE("step guard: coplanar parallel chains twisted by pair tracking never pass through") {
   // 40 runs; TOPOCOORDS_TEST_COPLANAR_RUNS overrides the count (CI's sanitizer build runs fewer).
-  unsigned runs = 40;
-  if (const char* env = std::getenv("TOPOCOORDS_TEST_COPLANAR_RUNS")) runs = static_cast<unsigned>(std::atoi(env));
+  const auto runs =
+      static_cast<unsigned>(topocoords_test::env_count("TOPOCOORDS_TEST_COPLANAR_RUNS", 40, 1, 40));
   int unguarded = 0, guarded = 0;
   double min_guarded = std::numeric_limits<double>::infinity();
   for (unsigned seed = 0; seed < runs; ++seed) {
@@ -553,8 +554,7 @@ TEST_CASE("step guard: 500 random scenes, 300 steps each: no swept contact, ever
   // them straight, parallel and coplanar), random tasks: pair tracking to random coordinates,
   // writhe tracking against writhe bounds, random radii. TOPOCOORDS_TEST_SCENES overrides the
   // count (the sanitizer preset runs fewer).
-  int scenes = 500;
-  if (const char* env = std::getenv("TOPOCOORDS_TEST_SCENES")) scenes = std::atoi(env);
+  const int scenes = topocoords_test::env_count("TOPOCOORDS_TEST_SCENES", 500, 1, 500);
   int contacts = 0, bound_violations = 0, penetration_violations = 0, stalls = 0, no_safe = 0;
   long steps = 0, failed_swept = 0, failed_penetration = 0, failed_bound = 0, resolves = 0;
   double min_clearance = std::numeric_limits<double>::infinity();

@@ -11,10 +11,8 @@
 #include <Eigen/Geometry>
 #include <unsupported/Eigen/AutoDiff>
 
-#include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <random>
@@ -23,6 +21,7 @@
 
 #include "oracles/gli_reference.hpp"
 #include "support/counting_new.hpp"
+#include "support/test_counts.hpp"
 #include "topocoords/detail/parallel.hpp"
 #include "topocoords/kernel_target.hpp"
 #include "topocoords/parallel.hpp"
@@ -857,10 +856,7 @@ TEST_CASE("writhe_matrix: the parallel path is bit-identical to the serial one",
   // 10 of them every value of each (TOPOCOORDS_TEST_PARALLEL_RUNS: the sanitizer build's count).
   const int thread_counts[] = {2, 3, 7, 0};
   const int tasks_per_thread[] = {1, 4, 40, 200, 0};
-  int runs = 40;
-  if (const char* env = std::getenv("TOPOCOORDS_TEST_PARALLEL_RUNS")) {
-    runs = std::min(40, std::max(10, std::atoi(env)));
-  }
+  const int runs = topocoords_test::env_count("TOPOCOORDS_TEST_PARALLEL_RUNS", 40, 10, 40);
   for (int k = 0; k < runs; ++k) {
     const int threads = thread_counts[k % 4];
     const int per = tasks_per_thread[k % 5];
