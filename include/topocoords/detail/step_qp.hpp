@@ -283,12 +283,12 @@ struct StepModel {
   Index hard_inequality_rows = 0, soft_inequality_rows = 0;
 
   /// Scratch of evaluate_pair, sized by shape() (no allocation per frame): writhe_sum_gradient's
-  /// vectors. Mutable: evaluate_pair reads the model as const and owns nothing of its own.
+  /// vectors.
   struct EvaluationScratch {
     Vector<Scalar> dw_dP_a, dw_dP_b;     // dw / d(points) of a and b (writhe_sum_gradient)
     Vector<Scalar> compact_dw_dq;        // dw / d(the pair's columns)
   };
-  mutable EvaluationScratch scratch;
+  EvaluationScratch scratch;
 
   /// The pair of chains a and b in either order, or -1.
   int find_pair(int a, int b) const {
@@ -378,7 +378,7 @@ inline void prepare_chain_rows(StepModel<Scalar>& model) {
 /// prediction is valid. dT_dq is left for form_pair_jacobian (p.dT_dq_current = false). A self
 /// pair: T = self_writhe_matrix (n x n), w and dw_dq over the non-neighbouring pairs i < j - 1.
 template <class Scalar>
-inline void evaluate_pair(const StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
+inline void evaluate_pair(StepModel<Scalar>& model, Pair<Scalar>& p, bool have_prediction,
                           WritheWorkspace<Scalar>& writhe_workspace, Scalar& prediction_error) {
   const Chain<Scalar>& A = model.chains[static_cast<std::size_t>(p.a)];
   const Chain<Scalar>& B = model.chains[static_cast<std::size_t>(p.b)];
