@@ -142,7 +142,7 @@ S vec_norm2(const MatX<S>& M) {
 template <class S>
 void check_linear_bounds(TopologyStep<S>& step, int task, const VecX<S>& dq, S s, S tol) {
   const MatX<S>& T = step.writhe(task);
-  const MatX<S>& J = step.writhe_jacobian(task);
+  const MatX<S> J = step.writhe_jacobian(task);
   const Eigen::Index n1 = T.rows();
   for (Eigen::Index j = 0; j < T.cols(); ++j) {
     for (Eigen::Index i = 0; i < n1; ++i) {
@@ -180,7 +180,7 @@ TEST_CASE("step: d vec(T)/dq matches central differences (full and compact Jacob
     REQUIRE(su.step.solve(q).size() == su.scene.nq());
     REQUIRE(su.step.report().status == StepStatus::Solved);
     for (int task : {su.track, su.guard}) {
-      const MatX<double>& J = su.step.writhe_jacobian(task);
+      const MatX<double> J = su.step.writhe_jacobian(task);
       const auto& c2 = task == su.track ? su.scene.b : su.scene.g;
       REQUIRE(J.rows() == 25);
       REQUIRE(J.cols() == su.scene.nq());
@@ -211,7 +211,7 @@ TEST_CASE("step: a pair whose rows all drop is not given a Jacobian, and its row
     REQUIRE(rep.status == StepStatus::Solved);
     REQUIRE(rep.jacobians_formed >= 1);  // the tracked pair's rows read it
     REQUIRE(rep.jacobians_formed <= 2);
-    const MatX<double>& J = su.step.writhe_jacobian(su.guard);
+    const MatX<double> J = su.step.writhe_jacobian(su.guard);
     const MatX<double>& T = su.step.writhe(su.guard);
     CHECK(jacobian_fd_error(su, q, su.scene.g, J) < 1e-7);
     if (rep.jacobians_formed == 2) {
@@ -253,7 +253,7 @@ TEST_CASE("step: reduces the linearised topology error and respects every bound"
     CAPTURE(t, topocoords::to_string(rep.status), topocoords::to_string(rep.qp_status));
     REQUIRE(rep.status == StepStatus::Solved);
     const MatX<double> T = su.step.writhe(su.track);
-    const MatX<double>& JT = su.step.writhe_jacobian(su.track);
+    const MatX<double> JT = su.step.writhe_jacobian(su.track);
     Eigen::Map<const VecX<double>> e0(T.data(), 25);
     Eigen::Map<const VecX<double>> td(Td.data(), 25);
     const VecX<double> r0 = e0 - td;

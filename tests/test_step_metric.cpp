@@ -167,7 +167,7 @@ TEST_CASE("step metric: pair tracking with a diagonal and a dense W against the 
     }
     const Eigen::VectorXd dq = ts.step.solve(ts.q);
     REQUIRE(ts.step.report().status == StepStatus::Solved);
-    const Eigen::MatrixXd& J = ts.step.writhe_jacobian(ts.task);
+    const Eigen::MatrixXd J = ts.step.writhe_jacobian(ts.task);
     const Eigen::VectorXd e = Eigen::VectorXd::Constant(J.rows(), -0.01);  // T - (T + 0.01)
     const Eigen::MatrixXd H = W + J.transpose() * J;
     const Eigen::VectorXd expected = H.llt().solve(-(J.transpose() * e));

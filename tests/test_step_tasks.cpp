@@ -288,6 +288,57 @@ TEST_CASE("step tasks: no allocation after warm-up with writhe tasks, bounds and
   CHECK(step.report().skipped_pairs >= 1);  // the far pair (0, 2) was skipped
 }
 
+TEST_CASE("step tasks: writhe_jacobian of a pair the far rule skipped is zero; _into is the same and does not allocate") {
+  // Chains 0 and 1 side by side; chain 2 is handed to the step next to them on even frames and
+  // at its own place, far away, on odd ones: the guard pair (0, 2) is evaluated, then skipped
+  // (T = 0, and J_T zero too, not the last frame's). The tracked pair (0, 1) is never skipped.
+  // writhe_jacobian and writhe_jacobian_into agree bit for bit.
+  Chains sc(6, {{0, 0}, {0.05, 0}, {1.0, 0}});
+  TopologyStep<double> step(sc.nq());
+  for (int k = 0; k < 3; ++k) step.add_chain(sc.chains[static_cast<std::size_t>(k)].size());
+  const int track = step.add_pair_tracking(0, 1);
+  const int far_guard = step.add_guard_pair(0, 2);
+  step.settings().far_distance = 0.2;
+  const Eigen::Index segments = static_cast<Eigen::Index>(sc.chains[0].size()) - 1;  // of each chain
+  std::mt19937_64 rng(15);
+  MatX into_track, into_far;
+  const MatX J_before = step.writhe_jacobian(track);  // before the first solve(): zero
+  REQUIRE(J_before.rows() == segments * segments);
+  REQUIRE(J_before.cols() == sc.nq());
+  REQUIRE(J_before.isZero(0));
+  long warm_calls = 0;
+  for (int f = 0; f < 6; ++f) {
+    const bool near = f % 2 == 0;
+    const VecX q = small_q(rng, sc.nq(), 0.1);
+    sc.fk(q);
+    for (int k = 0; k < 2; ++k) step.set_chain(k, sc.points(static_cast<std::size_t>(k)), sc.jac(static_cast<std::size_t>(k)));
+    P3 p2 = sc.points(2);
+    if (near) p2.colwise() += Vec3(-0.9, 0.1, 0);
+    step.set_chain(2, p2, sc.jac(2));
+    step.set_target(track, MatX::Constant(segments, segments, 0.01));
+    step.solve(q);
+    CAPTURE(f, topocoords::to_string(step.report().status));
+    REQUIRE(step.report().status == StepStatus::Solved);
+    REQUIRE(step.report().skipped_pairs == (near ? 0 : 1));
+    const MatX J_track = step.writhe_jacobian(track), J_far = step.writhe_jacobian(far_guard);
+    REQUIRE(J_track.rows() == segments * segments);
+    REQUIRE(J_track.cols() == sc.nq());
+    CHECK(J_track.cwiseAbs().maxCoeff() > 0);
+    REQUIRE(J_far.rows() == segments * segments);
+    REQUIRE(J_far.cols() == sc.nq());
+    CHECK(J_far.isZero(0) == !near);
+    CHECK(step.writhe(far_guard).isZero(0) == !near);
+    const long before = g_new_calls;
+    step.writhe_jacobian_into(track, into_track);
+    if (!near) step.writhe_jacobian_into(far_guard, into_far);  // (near: may be formed on demand)
+    if (f > 1) warm_calls += g_new_calls - before;
+    if (near) step.writhe_jacobian_into(far_guard, into_far);
+    CHECK(into_track == J_track);
+    CHECK(into_far == J_far);
+  }
+  CHECK(warm_calls == 0);
+}
+
 TEST_CASE("step tasks: bad input") {
   Chains sc(4, {{0, 0}, {0.05, 0}});
   TopologyStep<double> step(sc.nq());

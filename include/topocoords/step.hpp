@@ -475,23 +475,32 @@ class TopologyStepBase {
   const StepReport<Scalar>& report() const noexcept { return report_; }
   /// The writhe matrix of a pair task at the last solve() (n_a x n_b).
   const Matrix& writhe(int task) const { return pair_of(task).T; }
-  /// d vec(T)/dq ((n_a n_b) x nq) of a pair task at the last solve(): built on demand from the
-  /// compact Jacobian, formed here if the step did not need it (allocates on the first call per
-  /// pair, and each call whose Jacobian the step left unformed).
-  const Matrix& writhe_jacobian(int task) const {
+  /// d vec(T)/dq ((n_a n_b) x nq) of a pair task at the last solve(), from the pair's compact
+  /// Jacobian (formed here if the step did not need it). Zero for a pair the far-pair rule
+  /// skipped and before the first solve().
+  Matrix writhe_jacobian(int task) const {
+    Matrix out;
+    writhe_jacobian_into(task, out);
+    return out;
+  }
+  /// writhe_jacobian into out (resized); no allocation once out has its size, unless the step
+  /// left this pair's Jacobian unformed (report().jacobians_formed), which is formed in a
+  /// temporary.
+  void writhe_jacobian_into(int task, Matrix& out) const {
     const Pair& p = pair_of(task);
+    out.setZero(p.n1 * p.n2, model_.nq);
+    // skipped: as its T, the step took the pair's writhe as 0 this frame
+    if (p.skipped || !solved_once_) return;
     detail::step_qp::RowMajorMatrix<Scalar> formed;
-    const bool form = !p.dT_dq_current && !p.skipped && solved_once_;
+    const bool form = !p.dT_dq_current;
     if (form) {
       formed.resize(p.dT_dq.rows(), p.dT_dq.cols());
       detail::step_qp::pair_jacobian_into(model_, p, formed);
     }
     const detail::step_qp::RowMajorMatrix<Scalar>& compact = form ? formed : p.dT_dq;
-    p.dT_dq_full.setZero(p.n1 * p.n2, model_.nq);
     for (std::size_t j = 0; j < p.columns.size(); ++j) {
-      p.dT_dq_full.col(p.columns[j]) += compact.col(static_cast<Index>(j));
+      out.col(p.columns[j]) += compact.col(static_cast<Index>(j));
     }
-    return p.dT_dq_full;
   }
   /// The QP of the last solve() (for inspection or for another solver).
   const QpProblem<Scalar>& problem() const noexcept { return problem_; }

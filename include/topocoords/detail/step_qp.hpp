@@ -202,7 +202,6 @@ struct Pair {
   WritheGradients<Scalar> dT_dP;   // the entries' gradient blocks (n1 n2) x 12 (jacobian.hpp)
   std::vector<int> columns;        // a's columns, then b's
   Vector<Scalar> dq_columns;       // dq on `columns`
-  mutable Matrix<Scalar> dT_dq_full;  // (n1 n2) x nq, built only by writhe_jacobian()
   bool has_target = false;
   bool sum_tracked = false;       // a writhe tracking task uses w (never skipped)
   bool needs_sum = false;         // a writhe task or bound uses w and dw_dq
