@@ -203,11 +203,14 @@ function(_tc_add_test exe)
     get_filename_component(_member "${_src}" NAME_WE)
     list(APPEND _members ${_member})
     set(_tc_test_executable_${_member} ${exe} PARENT_SCOPE)
+    # --warn NoTests: a CTest test whose name selects no Catch2 case fails instead of running
+    # nothing and passing (a ';' in a case name splits it in two, CMake's list separator).
     if(_n_files EQUAL 1)
-      catch_discover_tests(${exe} TEST_PREFIX "${_member}:" PROPERTIES TIMEOUT 600)
+      catch_discover_tests(${exe} TEST_PREFIX "${_member}:" EXTRA_ARGS --warn NoTests
+                           PROPERTIES TIMEOUT 600)
     else()
       catch_discover_tests(${exe} TEST_SPEC "-#" "[#${_member}]" TEST_PREFIX "${_member}:"
-                           PROPERTIES TIMEOUT 600)
+                           EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 600)
     endif()
   endforeach()
   if(_n_files GREATER 1)

@@ -106,7 +106,7 @@ TEST_CASE("characters: bad input fails its precondition and changes nothing", "[
   CHECK_THROWS_AS(cast.apply(other), topocoords::EnsureFailure);
 }
 
-TEST_CASE("characters: a captured partner moves; the active character keeps the pair's coordinates",
+TEST_CASE("characters: a captured partner moves, the active character keeps the pair's coordinates",
           "[characters]") {
   // B is captured: its arm is a constant chain of the step whose points come from B's own
   // forward kinematics of a scripted clip (shoulder and elbow swinging), set every frame. A

@@ -283,7 +283,7 @@ TEST_CASE("coordinates: zero and empty matrices give (0, 0, (0, 0))", "[coordina
   }
 }
 
-TEST_CASE("coordinates: NaN entries propagate to w; non-finite entries give NaN d and c",
+TEST_CASE("coordinates: NaN entries propagate to w, non-finite entries give NaN d and c",
           "[coordinates][bad]") {
   MatrixXd T = MatrixXd::Constant(4, 5, 0.1);
   T(2, 3) = std::numeric_limits<double>::quiet_NaN();

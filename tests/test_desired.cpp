@@ -333,7 +333,7 @@ TEMPLATE_TEST_CASE("desired: round trip in float and long double", "[desired][ro
 
 // ---- each operator alone --------------------------------------------------------------------
 
-TEST_CASE("desired: R reaches d + phi and keeps w and c; Tr reaches c and keeps w and d",
+TEST_CASE("desired: R reaches d + phi and keeps w and c, Tr reaches c and keeps w and d",
           "[desired][operators]") {
   std::mt19937_64 rng(21);
   std::uniform_real_distribution<double> U(-1, 1);

@@ -219,7 +219,7 @@ TEST_CASE("segment_distance: float, long double and AutoDiff", "[distance][scala
   CHECK(std::isnan(segment_distance(VA(nan_in, AD(0), AD(0)), a1, b0, b1).value()));
 }
 
-TEST_CASE("segment_closest_points: the points realise the distance; defined choices where not unique", "[distance]") {
+TEST_CASE("segment_closest_points: the points realise the distance, defined choices where not unique", "[distance]") {
   std::mt19937_64 rng(21);
   for (int k = 0; k < 2000; ++k) {
     const V a0 = random_point(rng, 1), a1 = random_point(rng, 1);

@@ -145,7 +145,7 @@ TEST_CASE("drag: the hand reaches its target while the tangled pair keeps its wr
   CHECK(free.hold_writhe > 0.04);
 }
 
-TEST_CASE("drag: bad input fails its precondition; the drag is inert", "[drag]") {
+TEST_CASE("drag: bad input fails its precondition, the drag is inert", "[drag]") {
   topocoords::TopologyStep<double> step(6);
   step.add_chain(3);
   step.add_chain(3);

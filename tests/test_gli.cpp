@@ -697,7 +697,7 @@ TEST_CASE("gli: AutoDiff instantiation gives the same value", "[gli][types]") {
   }
 }
 
-TEST_CASE("gli: Eigen expressions as arguments; the component entry point", "[gli][api]") {
+TEST_CASE("gli: Eigen expressions as arguments, the component entry point", "[gli][api]") {
   Eigen::Matrix<double, 3, 4> P;
   P << 0, 1, 0.3, 0.4, 0, 0.1, -1, 1, 0, 0.2, 0.5, 0.45;
   const double t = segment_gli(P.col(0), P.col(1), P.col(2), P.col(3));

@@ -305,7 +305,7 @@ TEST_CASE("track_keyframes: reaches every keyframe, follows the interpolated coo
   }
 }
 
-TEST_CASE("track_keyframes: defaults equal track_keyframe_segment; keyframe matrices make the "
+TEST_CASE("track_keyframes: defaults equal track_keyframe_segment, keyframe matrices make the "
           "keyframe a fixed point") {
   KeyframeScene s;
   const auto keyframes = random_keyframe_pair(s.nq, 29);  // no structured binding: lambdas capture them
@@ -404,7 +404,7 @@ TEST_CASE("track_keyframes: defaults equal track_keyframe_segment; keyframe matr
   }
 }
 
-TEST_CASE("track_keyframes with points_at: every step certified on the caller's kinematics; "
+TEST_CASE("track_keyframes with points_at: every step certified on the caller's kinematics, "
           "nullptr is solve(q)") {
   KeyframeScene s;
   const auto keyframes = random_keyframe_pair(s.nq, 31);  // no structured binding: lambdas capture them
@@ -648,7 +648,7 @@ TEST_CASE("BallJointChain: the point Jacobian matches central differences throug
   CHECK(worst <= 1e-8);
 }
 
-TEST_CASE("BallJointChain: difference(retract(q, v), q) == v; q and -q are one rotation") {
+TEST_CASE("BallJointChain: difference(retract(q, v), q) == v, q and -q are one rotation") {
   BallJointChain rig;
   std::mt19937_64 rng(43);
   std::uniform_real_distribution<double> angle(0.0, kPi - 1e-3);

@@ -375,7 +375,7 @@ TEST_CASE("writhe gradients: batched kernel equals segment_gli_gradient (double,
   CHECK(Gs.g == std::ldexp(1.0, -300) * G.g);
 }
 
-TEST_CASE("writhe gradients: every kernel target equals segment_gli_gradient; targets agree",
+TEST_CASE("writhe gradients: every kernel target equals segment_gli_gradient, targets agree",
           "[jacobian][targets]") {
   using topocoords::KernelTarget;
   std::mt19937_64 rng(81);

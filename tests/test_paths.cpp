@@ -156,7 +156,7 @@ TEST_CASE("paths: a user's skeleton given as points and point Jacobians equals t
   }
 }
 
-TEST_CASE("paths: as the step's chains, with an object; trial_points certify on the paths' kinematics") {
+TEST_CASE("paths: as the step's chains, with an object, trial_points certify on the paths' kinematics") {
   // two serial bodies side by side in one q, and a rigid rod across in front of them
   topocoords::KinematicTree<double> left = topocoords::make_serial_body<double>(6, topocoords::JointType::Universal);
   topocoords::KinematicTree<double> right = topocoords::make_serial_body<double>(6, topocoords::JointType::Universal);

@@ -324,7 +324,7 @@ TEST_CASE("step: the relaxed bound keeps dq = 0 feasible when |T| already exceed
   CHECK((su.step.dq().array() >= -1e-12).all());  // may only move towards the limits
 }
 
-TEST_CASE("step: hard kinematic rows hold to 1e-8; soft rows are tracked") {
+TEST_CASE("step: hard kinematic rows hold to 1e-8, soft rows are tracked") {
   std::mt19937_64 rng(99);
   Setup<double> su;
   const int tip_a = su.scene.tree.find_link("atip");
@@ -518,7 +518,7 @@ TEST_CASE("step: dropped rows, compact Jacobians and cold starts give the same d
   CHECK(dropped > 0);
 }
 
-TEST_CASE("step: frame loop converges towards the target; prediction error is second order") {
+TEST_CASE("step: frame loop converges towards the target, prediction error is second order") {
   topocoords::TopologyCoordinates<double> target{0.6, -0.785398, Eigen::Vector2d::Zero()};
   const MatX<double> Td = topocoords::desired_writhe_matrix<double>(5, 5, target);
   struct Run {

@@ -411,7 +411,7 @@ PushedRun pushed_by_partner(double recover) {
 
 }  // namespace
 
-TEST_CASE("step guard: a partner that moves in erodes the margin under 'not closer'; recover keeps it") {
+TEST_CASE("step guard: a partner that moves in erodes the margin under 'not closer', recover keeps it") {
   // GuardSettings::recover = 0 (the default): each frame the bar comes 2 mm closer and the row
   // only forbids the chain to close in further, so the gap shrinks by the bar's motion until
   // the capsules touch. recover = 0.5: the row asks the chain to step back by half the deficit,

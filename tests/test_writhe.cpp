@@ -343,7 +343,7 @@ TEST_CASE("writhe_matrix: non-finite points give NaN exactly on their segments",
   }
 }
 
-TEST_CASE("writhe_matrix: empty and one-point chains; bad shapes are preconditions", "[writhe]") {
+TEST_CASE("writhe_matrix: empty and one-point chains, bad shapes are preconditions", "[writhe]") {
   std::mt19937_64 rng(9);
   const Mat3X P = random_walk(rng, 5, 0.3);
   const Mat3X one = P.leftCols(1);
@@ -1035,7 +1035,7 @@ TEST_CASE("kernel targets: choosing one, and what is available", "[writhe][targe
   }
 }
 
-TEST_CASE("kernel targets: every target meets the accuracy bar; the targets agree",
+TEST_CASE("kernel targets: every target meets the accuracy bar, the targets agree",
           "[writhe][targets]") {
   std::mt19937_64 rng(71);
   const Mat3X W1 = random_walk(rng, 130, 0.2);
