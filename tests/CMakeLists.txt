@@ -257,7 +257,8 @@ endforeach()
 # where the build dispatches, the run above takes the widest target the CPU has). A target the
 # build or the CPU does not have makes the runner exit with 2 (tests/catch_main.cpp): skipped.
 # Not under the sanitizers, where the "[targets]" test cases run every target (the whole
-# executables again would double their longest runs).
+# executables again would double their longest runs). No --warn NoTests here: its exit code 2
+# is the skip code; the registration above runs the same case names with it.
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _tc_build_type)
 set(_tc_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_tc_build_type}}")
 if(NOT _tc_flags MATCHES "-fsanitize")
