@@ -203,11 +203,14 @@ function(_tc_add_test exe)
     get_filename_component(_member "${_src}" NAME_WE)
     list(APPEND _members ${_member})
     set(_tc_test_executable_${_member} ${exe} PARENT_SCOPE)
+    # --warn NoTests: a CTest test whose name selects no Catch2 case fails instead of running
+    # nothing and passing (a ';' in a case name splits it in two, CMake's list separator).
     if(_n_files EQUAL 1)
-      catch_discover_tests(${exe} TEST_PREFIX "${_member}:" PROPERTIES TIMEOUT 600)
+      catch_discover_tests(${exe} TEST_PREFIX "${_member}:" EXTRA_ARGS --warn NoTests
+                           PROPERTIES TIMEOUT 600)
     else()
       catch_discover_tests(${exe} TEST_SPEC "-#" "[#${_member}]" TEST_PREFIX "${_member}:"
-                           PROPERTIES TIMEOUT 600)
+                           EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 600)
     endif()
   endforeach()
   if(_n_files GREATER 1)
@@ -254,7 +257,8 @@ endforeach()
 # where the build dispatches, the run above takes the widest target the CPU has). A target the
 # build or the CPU does not have makes the runner exit with 2 (tests/catch_main.cpp): skipped.
 # Not under the sanitizers, where the "[targets]" test cases run every target (the whole
-# executables again would double their longest runs).
+# executables again would double their longest runs). No --warn NoTests here: its exit code 2
+# is the skip code; the registration above runs the same case names with it.
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _tc_build_type)
 set(_tc_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_tc_build_type}}")
 if(NOT _tc_flags MATCHES "-fsanitize")
