@@ -45,6 +45,19 @@ function(_tc_link_catch_main name)
     target_link_libraries(${name} PRIVATE topocoords_catch_main)
   endif()
 endfunction()
+# _tc_discover_tests(<test> <prefix> [TEST_SPEC ...] [PROPERTIES ...]): one CTest test
+# <prefix><case> per Catch2 case (catch_discover_tests), each run with
+# - --warn NoTests, so that a CTest test whose name selects no case fails instead of running
+#   nothing and passing (a ';' in a case name splits it in two: CMake's list separator). The
+#   runner exits with 1 on any failure and with 77 only for a kernel target the build or the CPU
+#   does not have (catch_main.cpp), the per-target registrations' SKIP_RETURN_CODE;
+# - --name <prefix> (Catch2's suite name), so that each registration of one executable has its
+#   own test list: catch_discover_tests names the list by its spec and extra arguments only, and
+#   a second registration with the same ones replaced the first.
+function(_tc_discover_tests name prefix)
+  catch_discover_tests(${name} TEST_PREFIX "${prefix}" EXTRA_ARGS --warn NoTests --name "${prefix}"
+                       ${ARGN})
+endfunction()
 
 # Reference arithmetic for the oracles: __float128 through libquadmath where the toolchain has
 # it (gcc and clang on x86-64 Linux), else long double.
@@ -203,14 +216,10 @@ function(_tc_add_test exe)
     get_filename_component(_member "${_src}" NAME_WE)
     list(APPEND _members ${_member})
     set(_tc_test_executable_${_member} ${exe} PARENT_SCOPE)
-    # --warn NoTests: a CTest test whose name selects no Catch2 case fails instead of running
-    # nothing and passing (a ';' in a case name splits it in two, CMake's list separator).
     if(_n_files EQUAL 1)
-      catch_discover_tests(${exe} TEST_PREFIX "${_member}:" EXTRA_ARGS --warn NoTests
-                           PROPERTIES TIMEOUT 600)
+      _tc_discover_tests(${exe} "${_member}:" PROPERTIES TIMEOUT 600)
     else()
-      catch_discover_tests(${exe} TEST_SPEC "-#" "[#${_member}]" TEST_PREFIX "${_member}:"
-                           EXTRA_ARGS --warn NoTests PROPERTIES TIMEOUT 600)
+      _tc_discover_tests(${exe} "${_member}:" TEST_SPEC "-#" "[#${_member}]" PROPERTIES TIMEOUT 600)
     endif()
   endforeach()
   if(_n_files GREATER 1)
@@ -255,19 +264,18 @@ endforeach()
 
 # The kernel tests once more with each narrower kernel target forced (topocoords/kernel_target.hpp:
 # where the build dispatches, the run above takes the widest target the CPU has). A target the
-# build or the CPU does not have makes the runner exit with 2 (tests/catch_main.cpp): skipped.
+# build or the CPU does not have makes the runner exit with 77 (tests/catch_main.cpp): skipped.
 # Not under the sanitizers, where the "[targets]" test cases run every target (the whole
-# executables again would double their longest runs). No --warn NoTests here: its exit code 2
-# is the skip code; the registration above runs the same case names with it.
+# executables again would double their longest runs).
 string(TOUPPER "${CMAKE_BUILD_TYPE}" _tc_build_type)
 set(_tc_flags "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${_tc_build_type}}")
 if(NOT _tc_flags MATCHES "-fsanitize")
   foreach(_name IN LISTS _tc_kernel_tests)
     if(TARGET ${_name})
       foreach(_target build avx2_fma)
-        catch_discover_tests(${_name} TEST_PREFIX "${_name}[${_target}]:"
-                             PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 2
-                                        ENVIRONMENT TOPOCOORDS_TEST_KERNEL_TARGET=${_target})
+        _tc_discover_tests(${_name} "${_name}[${_target}]:"
+                           PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77
+                                      ENVIRONMENT TOPOCOORDS_TEST_KERNEL_TARGET=${_target})
       endforeach()
     endif()
   endforeach()

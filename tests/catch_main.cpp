@@ -3,6 +3,12 @@
 // writhe kernels with the target TOPOCOORDS_TEST_KERNEL_TARGET names ("build", "avx2_fma" or
 // "avx512"; unset: the automatic choice), so that tests/CMakeLists.txt can run the kernel tests
 // once per target (topocoords/kernel_target.hpp).
+//
+// Exit status: 0 when every selected case passed; 1 on any failure, an unknown target name, or
+// a run that selects no case under --warn NoTests (Catch2's own status is the number of failed
+// assertions, so a run with two failures would otherwise exit with the skip code);
+// kSkippedTarget when the named target is not available in this build or on this CPU (CTest's
+// SKIP_RETURN_CODE of the per-target registrations, tests/CMakeLists.txt).
 #define CATCH_CONFIG_RUNNER
 #include <catch2/catch.hpp>
 
@@ -12,6 +18,10 @@
 
 #include "topocoords/ensure.hpp"
 #include "topocoords/kernel_target.hpp"
+
+namespace {
+constexpr int kSkippedTarget = 77;
+}  // namespace
 
 int main(int argc, char* argv[]) {
   topocoords::set_ensure_handler(&topocoords::throwing_ensure_handler);
@@ -23,10 +33,14 @@ int main(int argc, char* argv[]) {
     const KernelTarget target = std::strcmp(t, "avx2_fma") == 0 ? KernelTarget::Avx2Fma
                                 : std::strcmp(t, "avx512") == 0 ? KernelTarget::Avx512
                                                                 : KernelTarget::Build;
-    if (!known || !topocoords::set_writhe_kernel_target(target)) {
+    if (!known) {
+      std::fprintf(stderr, "TOPOCOORDS_TEST_KERNEL_TARGET=%s: not a kernel target's name\n", t);
+      return 1;
+    }
+    if (!topocoords::set_writhe_kernel_target(target)) {
       std::fprintf(stderr, "TOPOCOORDS_TEST_KERNEL_TARGET=%s: not a target of this build here\n", t);
-      return 2;
+      return kSkippedTarget;
     }
   }
-  return Catch::Session().run(argc, argv);
+  return Catch::Session().run(argc, argv) == 0 ? 0 : 1;
 }

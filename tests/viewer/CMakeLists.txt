@@ -5,8 +5,7 @@ add_executable(test_sidecar test_sidecar.cpp)
 target_link_libraries(test_sidecar PRIVATE topocoords::topocoords topocoords_warnings)
 _tc_link_catch_main(test_sidecar)
 target_include_directories(test_sidecar PRIVATE "${PROJECT_SOURCE_DIR}/examples")
-catch_discover_tests(test_sidecar TEST_PREFIX "test_sidecar:" EXTRA_ARGS --warn NoTests
-                     PROPERTIES LABELS viewer)  # (tests/CMakeLists.txt: --warn NoTests)
+_tc_discover_tests(test_sidecar "test_sidecar:" PROPERTIES LABELS viewer)
 
 find_program(TOPOCOORDS_CHROMIUM NAMES chromium chromium-browser
              DOC "Chromium for the browser test of tools/viewer.html (OFF: no browser test)")
