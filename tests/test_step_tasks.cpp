@@ -288,7 +288,8 @@ TEST_CASE("step tasks: no allocation after warm-up with writhe tasks, bounds and
   CHECK(step.report().skipped_pairs >= 1);  // the far pair (0, 2) was skipped
 }
 
-TEST_CASE("step tasks: writhe_jacobian of a pair the far rule skipped is zero, _into is the same and does not allocate") {
+TEST_CASE("step tasks: writhe_jacobian of a pair the far rule skipped is zero, _into is the same "
+          "and does not allocate") {
   // Chains 0 and 1 side by side; chain 2 is handed to the step next to them on even frames and
   // at its own place, far away, on odd ones: the guard pair (0, 2) is evaluated, then skipped
   // (T = 0, and J_T zero too, not the last frame's). The tracked pair (0, 1) is never skipped.
